@@ -1,0 +1,90 @@
+"""2D geometry: oriented boxes, circles, and rays from the origin.
+
+A box is an array (..., 5): centre x, centre y, yaw (rad), half length (along yaw), half width (m).
+A circle is a centre (..., 2) and a radius (...). Rays start at the origin with unit directions
+(B, 2); distances are in m and `jnp.inf` means no hit.
+"""
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+_EPS = 1e-9
+
+
+def to_frame(x, y, ox, oy, yaw):
+    """World points (x, y) in the frame with origin (ox, oy) and heading yaw."""
+    c, s = jnp.cos(yaw), jnp.sin(yaw)
+    dx, dy = x - ox, y - oy
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def from_frame(x, y, ox, oy, yaw):
+    """Points (x, y) of the frame (ox, oy, yaw) in world coordinates."""
+    c, s = jnp.cos(yaw), jnp.sin(yaw)
+    return ox + c * x - s * y, oy + s * x + c * y
+
+
+def box_in_frame(box, ox, oy, yaw):
+    """The box (5,) expressed in the frame (ox, oy, yaw)."""
+    x, y = to_frame(box[..., 0], box[..., 1], ox, oy, yaw)
+    return jnp.stack([x, y, box[..., 2] - yaw, box[..., 3], box[..., 4]], axis=-1)
+
+
+def box_corners(box):
+    """Corners (..., 4, 2) of boxes (..., 5), counter-clockwise from front-left."""
+    sx = jnp.array([1.0, -1.0, -1.0, 1.0])
+    sy = jnp.array([1.0, 1.0, -1.0, -1.0])
+    lx = sx * box[..., 3:4]
+    ly = sy * box[..., 4:5]
+    x, y = from_frame(lx, ly, box[..., 0:1], box[..., 1:2], box[..., 2:3])
+    return jnp.stack([x, y], axis=-1)
+
+
+def box_box_overlap(a, b):
+    """Whether boxes a and b (5,) overlap, by the separating-axis test."""
+    d = b[:2] - a[:2]
+    axes_a = jnp.array([[jnp.cos(a[2]), jnp.sin(a[2])], [-jnp.sin(a[2]), jnp.cos(a[2])]])
+    axes_b = jnp.array([[jnp.cos(b[2]), jnp.sin(b[2])], [-jnp.sin(b[2]), jnp.cos(b[2])]])
+    axes = jnp.concatenate([axes_a, axes_b])  # (4, 2)
+    ra = a[3] * jnp.abs(axes @ axes_a[0]) + a[4] * jnp.abs(axes @ axes_a[1])
+    rb = b[3] * jnp.abs(axes @ axes_b[0]) + b[4] * jnp.abs(axes @ axes_b[1])
+    return jnp.all(jnp.abs(axes @ d) <= ra + rb)
+
+
+def box_circle_overlap(box, centre, radius):
+    """Whether box (5,) overlaps the circles with centres (..., 2) and radii (...)."""
+    x, y = to_frame(centre[..., 0], centre[..., 1], box[0], box[1], box[2])
+    dx = jnp.maximum(jnp.abs(x) - box[3], 0.0)
+    dy = jnp.maximum(jnp.abs(y) - box[4], 0.0)
+    return dx * dx + dy * dy <= radius * radius
+
+
+def ray_circle_distance(dirs, centre, radius):
+    """Distance (B,) along unit rays (B, 2) from the origin to the circle, inf if missed.
+
+    A ray starting inside the circle hits at distance 0.
+    """
+    b = dirs @ centre
+    c = centre @ centre - radius * radius
+    disc = b * b - c
+    t = b - jnp.sqrt(jnp.maximum(disc, 0.0))
+    hit = (disc >= 0.0) & (t >= 0.0)
+    return jnp.where(c <= 0.0, 0.0, jnp.where(hit, t, jnp.inf))
+
+
+def ray_box_distance(dirs, box):
+    """Distance (B,) along unit rays (B, 2) from the origin to box (5,), inf if missed (slab test)."""
+    c, s = jnp.cos(box[2]), jnp.sin(box[2])
+    # Ray origin and directions in the box frame.
+    ox = -(c * box[0] + s * box[1])
+    oy = -(-s * box[0] + c * box[1])
+    dx = c * dirs[:, 0] + s * dirs[:, 1]
+    dy = -s * dirs[:, 0] + c * dirs[:, 1]
+    inv_x = 1.0 / jnp.where(jnp.abs(dx) < _EPS, _EPS, dx)
+    inv_y = 1.0 / jnp.where(jnp.abs(dy) < _EPS, _EPS, dy)
+    tx1, tx2 = (-box[3] - ox) * inv_x, (box[3] - ox) * inv_x
+    ty1, ty2 = (-box[4] - oy) * inv_y, (box[4] - oy) * inv_y
+    t_near = jnp.maximum(jnp.minimum(tx1, tx2), jnp.minimum(ty1, ty2))
+    t_far = jnp.minimum(jnp.maximum(tx1, tx2), jnp.maximum(ty1, ty2))
+    hit = (t_near <= t_far) & (t_far >= 0.0)
+    return jnp.where(hit, jnp.maximum(t_near, 0.0), jnp.inf)

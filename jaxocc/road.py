@@ -1,0 +1,59 @@
+"""The ego lane's reference line: Frenet (s, l) <-> world (x, y), and the road raster.
+
+A straight road runs along +x from the origin. A curved road is a left-turning arc of radius R
+about the centre of curvature (0, R), starting at the origin heading +x.
+"""
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from jaxocc.scenes import SceneLayout
+
+# Road-raster values.
+OFFROAD = 0.0
+SIDEWALK = 0.5
+CROSSWALK = 0.75
+ROAD = 1.0
+
+
+def curvature_centre(layout: SceneLayout) -> jnp.ndarray:
+    """World position (2,) of the curved road's centre of curvature."""
+    return jnp.stack([jnp.zeros_like(layout.curve_radius), jnp.asarray(layout.curve_radius)])
+
+
+def frenet_to_world(s, l, layout: SceneLayout):
+    """World (x, y, yaw) of the point at arc length s (m) and left offset l (m).
+
+    yaw (rad) is the heading of the centre line at s. Shapes broadcast.
+    """
+    if not layout.curved:
+        s = jnp.asarray(s)
+        return s, jnp.broadcast_to(jnp.asarray(l), s.shape), jnp.zeros_like(s)
+    radius = layout.curve_radius
+    yaw = s / radius
+    r = radius - l
+    return r * jnp.sin(yaw), radius - r * jnp.cos(yaw), yaw
+
+
+def lateral_offset(x, y, layout: SceneLayout):
+    """Frenet l (m) of world points (x, y): signed distance to the left of the centre line."""
+    if not layout.curved:
+        return y
+    radius = layout.curve_radius
+    return radius - jnp.sqrt(x * x + (y - radius) ** 2)
+
+
+def road_raster(x, y, layout: SceneLayout):
+    """Raster value (OFFROAD / SIDEWALK / CROSSWALK / ROAD) at world points (x, y)."""
+    l = lateral_offset(x, y, layout)
+    on_road = (l >= layout.right_edge) & (l <= layout.left_edge)
+    value = jnp.where(on_road, ROAD, OFFROAD)
+    # A zero sidewalk width gives empty bands.
+    right_walk = (l < layout.right_edge) & (l >= layout.right_edge - layout.sidewalk_width)
+    left_walk = (l > layout.left_edge) & (l <= layout.left_edge + layout.sidewalk_width)
+    value = jnp.where(right_walk | left_walk, SIDEWALK, value)
+    if layout.has_crosswalk:
+        # On a straight road s == x.
+        in_walk = jnp.abs(x - layout.crosswalk_s) <= 0.5 * layout.crosswalk_width
+        value = jnp.where(on_road & in_walk, CROSSWALK, value)
+    return value
