@@ -213,41 +213,45 @@ class Env:
         x, y, yaw = road.frenet_to_world(ego.s, ego.l, lay)
         return jnp.stack([x, y, yaw + ego.heading, 0.5 * lay.ego_length, 0.5 * lay.ego_width])
 
-    def obstacles(self, state: EnvState, t, params: EnvParams):
-        """World obstacles at time t (s): circle centres (n, 2), radii (n,), on (n,), boxes, on."""
+    def obstacles(self, state: EnvState, t, params: EnvParams) -> ogm.Obstacles:
+        """The obstacles at time t (s), world frame."""
         lay = params.layout
         centres, on = actors.pedestrian_positions(state.peds, t)
-        radii = jnp.full(centres.shape[:1], lay.ped_radius, jnp.float32)
-        if lay.has_barrier:
-            centres = jnp.concatenate([centres, state.barrier_centre[None]])
-            radii = jnp.concatenate([radii, state.barrier_radius[None]])
-            on = jnp.concatenate([on, jnp.array([True])])
-        return centres, radii, on, state.boxes, state.box_on
+        k = 1 if lay.has_barrier else 0
+        return ogm.Obstacles(
+            ped_centres=centres,
+            ped_radius=jnp.asarray(lay.ped_radius, jnp.float32),
+            ped_on=on,
+            boxes=state.boxes,
+            box_on=state.box_on,
+            barrier_centres=state.barrier_centre[None][:k],
+            barrier_radii=state.barrier_radius[None][:k],
+        )
 
     def collides(self, state: EnvState, ego: EgoState, t, params: EnvParams):
         """Whether the ego footprint at `ego` touches any obstacle at time t (s)."""
         box = self.ego_box(ego, params)
-        centres, radii, on, boxes, box_on = self.obstacles(state, t, params)
-        hit = jnp.any(on & geometry.box_circle_overlap(box, centres, radii))
-        if boxes.shape[0]:
-            overlap = jax.vmap(geometry.box_box_overlap, in_axes=(None, 0))(box, boxes)
-            hit = hit | jnp.any(box_on & overlap)
+        obs = self.obstacles(state, t, params)
+        hit = jnp.any(obs.ped_on & geometry.box_circle_overlap(box, obs.ped_centres, obs.ped_radius))
+        hit = hit | jnp.any(geometry.box_circle_overlap(box, obs.barrier_centres, obs.barrier_radii))
+        if obs.boxes.shape[0]:
+            overlap = jax.vmap(geometry.box_box_overlap, in_axes=(None, 0))(box, obs.boxes)
+            hit = hit | jnp.any(obs.box_on & overlap)
         return hit
 
-    def beam_distances(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
-        """LIDAR hit distance (n_beams,) from the ego at state.t, inf where nothing is hit."""
+    def sensed_obstacles(self, state: EnvState, params: EnvParams) -> ogm.Obstacles:
+        """The obstacles at state.t in the LIDAR (ego) frame."""
         box = self.ego_box(state.ego, params)
         t = state.t.astype(jnp.float32) * params.dynamics.step_seconds
-        centres, radii, on, boxes, box_on = self.obstacles(state, t, params)
-        local = jnp.stack(geometry.to_frame(centres[:, 0], centres[:, 1], box[0], box[1], box[2]), -1)
-        local_boxes = geometry.box_in_frame(boxes, box[0], box[1], box[2])
-        dirs = ogm.beam_directions(params.grid.n_beams)
-        return ogm.cast(dirs, local, radii, on, local_boxes, box_on)
+        return self.obstacles(state, t, params).in_frame(box[0], box[1], box[2])
 
     def perceive(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
         """The OGM (size, size) seen from the ego at state.t."""
-        cells = ogm.cell_geometry(params.grid)
-        return ogm.classify(self.beam_distances(state, params), cells, params.grid)
+        return ogm.occupancy_grid(self.sensed_obstacles(state, params), params.grid)
+
+    def scan(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
+        """A LIDAR scan (n_beams,) from the ego at state.t: hit distances, inf where none."""
+        return ogm.scan(self.sensed_obstacles(state, params), params.grid.n_beams, params.grid.max_range)
 
     def road_channel(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
         """Road raster (size, size) in the ego frame."""

@@ -88,3 +88,66 @@ def ray_box_distance(dirs, box):
     t_far = jnp.minimum(jnp.maximum(tx1, tx2), jnp.maximum(ty1, ty2))
     hit = (t_near <= t_far) & (t_far >= 0.0)
     return jnp.where(hit, jnp.maximum(t_near, 0.0), jnp.inf)
+
+
+def circle_shadow(px, py, pr, centre, radius):
+    """Whether points P (px, py, |P| = pr) are hidden from the origin by the circle.
+
+    Exactly: the segment from the origin to P meets the disc. That is P inside the disc, or P in
+    the wedge of the two tangents and beyond their chord. Everything is hidden when the origin is
+    inside the disc.
+    """
+    d2 = centre @ centre
+    k2 = jnp.maximum(d2 - radius * radius, 0.0)
+    dot = px * centre[0] + py * centre[1]
+    behind = (dot >= pr * jnp.sqrt(k2)) & (dot >= k2)
+    inside = pr * pr - 2.0 * dot + d2 <= radius * radius
+    return behind | inside | (k2 <= 0.0)
+
+
+def box_shadow(px, py, box):
+    """Whether points (px, py) are hidden from the origin by box (5,).
+
+    Exactly: the segment from the origin to the point meets the box. That is the point inside the
+    box, or in the wedge of the box's two silhouette corners and beyond the chord joining them.
+    Everything is hidden when the origin is inside the box.
+    """
+    corners = box_corners(box)  # (4, 2)
+    u = box[:2]
+    rel = jnp.arctan2(u[0] * corners[:, 1] - u[1] * corners[:, 0], corners @ u)
+    e1 = corners[jnp.argmin(rel)]  # clockwise-most
+    e2 = corners[jnp.argmax(rel)]  # counter-clockwise-most
+    in_wedge = (e1[0] * py - e1[1] * px >= 0.0) & (px * e2[1] - py * e2[0] >= 0.0)
+    chord = e2 - e1
+    beyond = chord[0] * (py - e1[1]) - chord[1] * (px - e1[0]) < 0.0
+    lx, ly = to_frame(px, py, box[0], box[1], box[2])
+    inside = (jnp.abs(lx) <= box[3]) & (jnp.abs(ly) <= box[4])
+    ox, oy = to_frame(0.0, 0.0, box[0], box[1], box[2])
+    origin_inside = (jnp.abs(ox) <= box[3]) & (jnp.abs(oy) <= box[4])
+    return (in_wedge & beyond) | inside | origin_inside
+
+
+def box_outline(box, k: int):
+    """k points (k, 2) spread evenly along the perimeter of box (5,)."""
+    hl, hw = box[3], box[4]
+    u = (jnp.arange(k) + 0.5) / k * 4.0 * (hl + hw)  # arc length from the front-right corner
+    e1, e2, e3 = 2 * hw, 2 * hw + 2 * hl, 4 * hw + 2 * hl
+    x = jnp.where(u < e1, hl, jnp.where(u < e2, hl - (u - e1), jnp.where(u < e3, -hl, -hl + (u - e3))))
+    y = jnp.where(u < e1, -hw + u, jnp.where(u < e2, hw, jnp.where(u < e3, hw - (u - e2), -hw)))
+    px, py = from_frame(x, y, box[0], box[1], box[2])
+    return jnp.stack([px, py], axis=-1)
+
+
+def facing_arc(centre, radius, k: int, max_range):
+    """k points (k, 2) on the part of the circle that faces the origin and lies within max_range.
+
+    That arc runs between the tangent points seen from the origin, cut where the circle leaves
+    max_range. The origin must lie outside the circle.
+    """
+    d = jnp.sqrt(centre @ centre)
+    towards = jnp.arctan2(-centre[1], -centre[0])
+    tangent = jnp.arccos(jnp.clip(radius / d, -1.0, 1.0))
+    in_range = jnp.arccos(jnp.clip((d * d + radius * radius - max_range**2) / (2 * d * radius), -1.0, 1.0))
+    half = jnp.minimum(tangent, in_range)
+    phi = towards + half * jnp.linspace(-1.0, 1.0, k)
+    return centre + radius * jnp.stack([jnp.cos(phi), jnp.sin(phi)], axis=-1)

@@ -3,22 +3,29 @@
 The grid is `size x size` cells of `resolution` m. Row 0 is the farthest ahead and column 0 the
 farthest left; the ego sits `behind` m above the bottom edge, on the centre column line.
 
-The LIDAR at the ego's centre casts `n_beams` rays over 360 degrees against the scene's circles and
-boxes. Since the grid is in the ego frame, each cell's range and angular sector are constants of
-the grid. A cell is then classified from the nearest hit over the beams of its sector (a
-sparse-table range minimum, two look-ups per cell):
+The LIDAR sits at the ego's centre. The OGM is that of an ideal LIDAR (unlimited angular
+resolution), with rays cast exactly and analytically against the few obstacles:
 
-- UNKNOWN if its centre is beyond `max_range`, or a hit lies nearer than the cell (occluded);
-- OCCUPIED if a hit lies within the cell's range band;
-- FREE otherwise (every beam of its sector passes the cell).
+- a cell is UNKNOWN if the ray from the LIDAR to its centre is blocked by an obstacle (its centre
+  lies in that obstacle's shadow: `geometry.circle_shadow`, `geometry.box_shadow`), or its centre
+  is beyond `max_range`;
+- it is OCCUPIED if it holds a visible point of an obstacle's surface. Each obstacle's surface is
+  sampled (the outline of a box, the arc of a circle that faces the LIDAR), and a sample is
+  visible when the ray to it is not blocked. A pedestrian smaller than a cell, or a wall seen at
+  a grazing angle, is therefore never missed;
+- it is FREE otherwise.
+
+`scan` gives the same scene as a finite LIDAR of `n_beams` beams (hit distances), used for
+rendering and for checks against the OGM.
 """
 from __future__ import annotations
 
-import math
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from jaxocc import geometry
@@ -30,26 +37,34 @@ OCCUPIED = 1.0
 
 @struct.dataclass
 class GridParams:
-    """OGM geometry. `size` and `n_beams` are static (they set array shapes)."""
+    """OGM geometry. All but max_range are static: they fix the grid's constant tables, so
+    changing them recompiles."""
 
     size: int = struct.field(pytree_node=False, default=32)  # cells per side
-    n_beams: int = struct.field(pytree_node=False, default=512)  # LIDAR beams over 360 deg
-    resolution: float = 1.5  # m per cell
-    behind: float = 6.0  # m of the grid behind the ego's centre
+    resolution: float = struct.field(pytree_node=False, default=1.5)  # m per cell
+    behind: float = struct.field(pytree_node=False, default=6.0)  # m of the grid behind the ego
+    n_beams: int = struct.field(pytree_node=False, default=720)  # beams of `scan` (rendering)
+    box_samples: int = struct.field(pytree_node=False, default=32)  # surface samples per box
+    ped_samples: int = struct.field(pytree_node=False, default=5)  # per pedestrian
+    barrier_samples: int = struct.field(pytree_node=False, default=96)  # along the barrier
     max_range: float = 50.0  # LIDAR range, m
 
     def validate(self) -> None:
         """Raise ValueError on a non-positive size, resolution, beam count or range."""
         if not isinstance(self.size, int) or self.size <= 0:
             raise ValueError(f"grid size must be a positive int, got {self.size!r}")
-        if not isinstance(self.n_beams, int) or self.n_beams < 8:
-            raise ValueError(f"n_beams must be an int >= 8, got {self.n_beams!r}")
-        for name in ("resolution", "max_range"):
+        for name in ("n_beams", "box_samples", "ped_samples", "barrier_samples"):
             value = getattr(self, name)
-            if not isinstance(value, jax.core.Tracer) and not float(value) > 0:
-                raise ValueError(f"grid {name} must be > 0 (m), got {value!r}")
-        if not isinstance(self.behind, jax.core.Tracer) and float(self.behind) < 0:
-            raise ValueError(f"grid behind must be >= 0 (m), got {self.behind!r}")
+            if not isinstance(value, int) or value < 2:
+                raise ValueError(f"grid {name} must be an int >= 2, got {value!r}")
+        if not float(self.resolution) > 0:
+            raise ValueError(f"grid resolution must be > 0 (m per cell), got {self.resolution!r}")
+        if not 0 <= float(self.behind) < self.size * float(self.resolution):
+            raise ValueError(
+                f"grid behind must be in [0, size * resolution) m, got {self.behind!r}"
+            )
+        if not isinstance(self.max_range, jax.core.Tracer) and not float(self.max_range) > 0:
+            raise ValueError(f"grid max_range must be > 0 (m), got {self.max_range!r}")
 
     @property
     def ahead(self):
@@ -63,104 +78,132 @@ class CellGeometry(NamedTuple):
     x: jnp.ndarray  # cell centre, ego frame, forward (m)
     y: jnp.ndarray  # cell centre, ego frame, left (m)
     r_centre: jnp.ndarray  # range of the centre (m)
-    r_near: jnp.ndarray  # range of the nearest point of the cell (m)
-    r_far: jnp.ndarray  # range of the farthest corner (m)
-    first_beam: jnp.ndarray  # int32, first beam of the cell's sector
-    last_query: jnp.ndarray  # int32, start of the second sparse-table window
-    level: jnp.ndarray  # int32, sparse-table level
-    holds_sensor: jnp.ndarray  # bool, the cell contains the LIDAR
 
 
-def n_levels(n_beams: int) -> int:
-    """Sparse-table levels needed for windows of up to n_beams beams."""
-    return int(math.ceil(math.log2(n_beams))) + 1
-
-
-def beam_directions(n_beams: int) -> jnp.ndarray:
+@functools.lru_cache(maxsize=16)
+def beam_directions(n_beams: int) -> np.ndarray:
     """Unit directions (n_beams, 2) in the ego frame; beam b points at -pi + (b + 1/2) 2pi/B."""
-    angles = -jnp.pi + (jnp.arange(n_beams) + 0.5) * (2 * jnp.pi / n_beams)
-    return jnp.stack([jnp.cos(angles), jnp.sin(angles)], axis=-1)
+    angles = -np.pi + (np.arange(n_beams) + 0.5) * (2 * np.pi / n_beams)
+    return np.stack([np.cos(angles), np.sin(angles)], axis=-1).astype(np.float32)
+
+
+@functools.lru_cache(maxsize=16)
+def _cell_geometry(size: int, res: float, behind: float) -> CellGeometry:
+    idx = np.arange(size) + 0.5
+    x = (size - idx)[:, None] * res - behind + np.zeros((1, size))
+    y = (0.5 * size - idx)[None, :] * res + np.zeros((size, 1))
+    f32 = np.float32
+    return CellGeometry(x=x.astype(f32), y=y.astype(f32), r_centre=np.hypot(x, y).astype(f32))
 
 
 def cell_geometry(grid: GridParams) -> CellGeometry:
-    """The constant per-cell ranges and beam sectors of the grid."""
-    n, res = grid.size, grid.resolution
-    idx = jnp.arange(n) + 0.5
-    x = (n - idx)[:, None] * res - grid.behind + jnp.zeros((1, n))
-    y = (0.5 * n - idx)[None, :] * res + jnp.zeros((n, 1))
-    half = 0.5 * res
-    cx = x[..., None] + half * jnp.array([1.0, -1.0, -1.0, 1.0])
-    cy = y[..., None] + half * jnp.array([1.0, 1.0, -1.0, -1.0])
-    centre_angle = jnp.arctan2(y, x)
-    rel = jnp.arctan2(cy, cx) - centre_angle[..., None]
-    rel = jnp.mod(rel + jnp.pi, 2 * jnp.pi) - jnp.pi
-    lo = centre_angle + rel.min(-1)
-    hi = centre_angle + rel.max(-1)
-    holds_sensor = (jnp.abs(x) <= half) & (jnp.abs(y) <= half)
+    """The constant cell centres (ego frame) and their ranges (numpy, built once per grid).
 
-    width = 2 * jnp.pi / grid.n_beams
-    first = jnp.floor((lo + jnp.pi) / width).astype(jnp.int32)
-    last = jnp.floor((hi + jnp.pi) / width).astype(jnp.int32)
-    count = jnp.clip(last - first + 1, 1, grid.n_beams)
-    level = jnp.floor(jnp.log2(count.astype(jnp.float32))).astype(jnp.int32)
-    level = jnp.clip(level, 0, n_levels(grid.n_beams) - 1)
-    first_beam = jnp.mod(first, grid.n_beams)
-    last_query = jnp.mod(first + count - (1 << level), grid.n_beams)
-
-    dx = jnp.maximum(jnp.abs(x) - half, 0.0)
-    dy = jnp.maximum(jnp.abs(y) - half, 0.0)
-    r_near = jnp.sqrt(dx * dx + dy * dy)
-    r_far = jnp.sqrt((jnp.abs(x) + half) ** 2 + (jnp.abs(y) + half) ** 2)
-    return CellGeometry(
-        x=x,
-        y=y,
-        r_centre=jnp.sqrt(x * x + y * y),
-        r_near=r_near,
-        r_far=r_far,
-        first_beam=first_beam,
-        last_query=last_query,
-        level=level,
-        holds_sensor=holds_sensor,
-    )
-
-
-def cast(dirs, circle_centres, circle_radii, circle_on, boxes, box_on):
-    """Nearest hit (B,) along each beam over all active obstacles; inf if none.
-
-    Obstacles are in the sensor frame: circles (n, 2) and (n,), boxes (m, 5); `*_on` are bool masks.
+    They are compile-time constants; computing them in the traced program instead lets XLA fuse
+    the trigonometry into every batched consumer and redo it per environment.
     """
-    dist = jnp.full(dirs.shape[:1], jnp.inf)
-    if circle_radii.shape[0]:
-        d = jax.vmap(geometry.ray_circle_distance, in_axes=(None, 0, 0))(
-            dirs, circle_centres, circle_radii
+    return _cell_geometry(grid.size, float(grid.resolution), float(grid.behind))
+
+
+class Obstacles(NamedTuple):
+    """The scene's obstacles in one frame. Counts are static; `*_on` masks say which are there."""
+
+    ped_centres: jnp.ndarray  # (n, 2) m
+    ped_radius: jnp.ndarray  # () m
+    ped_on: jnp.ndarray  # (n,) bool
+    boxes: jnp.ndarray  # (m, 5), see geometry
+    box_on: jnp.ndarray  # (m,) bool
+    barrier_centres: jnp.ndarray  # (k, 2) m, k in {0, 1}: solid discs
+    barrier_radii: jnp.ndarray  # (k,) m
+
+    def in_frame(self, ox, oy, yaw) -> "Obstacles":
+        """The same obstacles in the frame with origin (ox, oy) and heading yaw."""
+
+        def points(p):
+            return jnp.stack(geometry.to_frame(p[:, 0], p[:, 1], ox, oy, yaw), axis=-1)
+
+        return self._replace(
+            ped_centres=points(self.ped_centres),
+            boxes=geometry.box_in_frame(self.boxes, ox, oy, yaw),
+            barrier_centres=points(self.barrier_centres),
         )
-        dist = jnp.minimum(dist, jnp.where(circle_on[:, None], d, jnp.inf).min(0))
-    if boxes.shape[0]:
-        d = jax.vmap(geometry.ray_box_distance, in_axes=(None, 0))(dirs, boxes)
-        dist = jnp.minimum(dist, jnp.where(box_on[:, None], d, jnp.inf).min(0))
-    return dist
 
 
-def sector_min_table(beam_dist):
-    """Sparse table (levels, B): entry [k, b] is the min over beams b .. b + 2^k - 1 (cyclic)."""
-    n = beam_dist.shape[0]
-    rows = [beam_dist]
-    for k in range(1, n_levels(n)):
-        prev = rows[-1]
-        rows.append(jnp.minimum(prev, jnp.roll(prev, -(1 << (k - 1)))))
-    return jnp.stack(rows)
+def hidden(px, py, obs: Obstacles):
+    """Bool, shape of px: whether the ray from the origin to each point (px, py) is blocked."""
+    pr = jnp.sqrt(px * px + py * py)
+    out = jnp.zeros(jnp.shape(px), bool)
+    for i in range(obs.ped_centres.shape[0]):
+        shade = geometry.circle_shadow(px, py, pr, obs.ped_centres[i], obs.ped_radius)
+        out = out | (obs.ped_on[i] & shade)
+    for i in range(obs.boxes.shape[0]):
+        out = out | (obs.box_on[i] & geometry.box_shadow(px, py, obs.boxes[i]))
+    for i in range(obs.barrier_radii.shape[0]):
+        out = out | geometry.circle_shadow(px, py, pr, obs.barrier_centres[i], obs.barrier_radii[i])
+    return out
 
 
-def classify(beam_dist, cells: CellGeometry, grid: GridParams):
-    """OGM (size, size) of FREE / OCCUPIED / UNKNOWN from the beam hit distances (B,)."""
-    table = sector_min_table(beam_dist).reshape(-1)
-    n = beam_dist.shape[0]
-    nearest = jnp.minimum(
-        table[cells.level * n + cells.first_beam], table[cells.level * n + cells.last_query]
-    )
-    occluded = nearest < cells.r_near
-    occupied = (nearest >= cells.r_near) & (nearest <= cells.r_far)
-    value = jnp.where(occupied, OCCUPIED, FREE)
-    value = jnp.where(occluded, UNKNOWN, value)
-    value = jnp.where(cells.holds_sensor, FREE, value)
-    return jnp.where(cells.r_centre > grid.max_range, UNKNOWN, value)
+def surface_samples(obs: Obstacles, grid: GridParams):
+    """Points (K, 2) on the obstacles' surfaces, and whether each belongs to a present obstacle."""
+    pts, on = [], []
+    for i in range(obs.ped_centres.shape[0]):
+        pts.append(geometry.facing_arc(obs.ped_centres[i], obs.ped_radius, grid.ped_samples, grid.max_range))
+        on.append(jnp.broadcast_to(obs.ped_on[i], (grid.ped_samples,)))
+    for i in range(obs.boxes.shape[0]):
+        pts.append(geometry.box_outline(obs.boxes[i], grid.box_samples))
+        on.append(jnp.broadcast_to(obs.box_on[i], (grid.box_samples,)))
+    for i in range(obs.barrier_radii.shape[0]):
+        arc = geometry.facing_arc(obs.barrier_centres[i], obs.barrier_radii[i], grid.barrier_samples, grid.max_range)
+        pts.append(arc)
+        on.append(jnp.ones((grid.barrier_samples,), bool))
+    if not pts:
+        return jnp.zeros((0, 2)), jnp.zeros((0,), bool)
+    return jnp.concatenate(pts), jnp.concatenate(on)
+
+
+# Surface samples are tested for visibility this far in front of the surface (m), so the
+# obstacle they lie on does not hide them.
+_SURFACE_LIFT = 0.02
+
+
+def occupied_cells(obs: Obstacles, grid: GridParams):
+    """Bool (size, size): cells that hold a visible surface sample within max_range."""
+    n, res = grid.size, grid.resolution
+    pts, on = surface_samples(obs, grid)
+    dist = jnp.sqrt(jnp.sum(pts * pts, axis=-1))
+    lifted = pts * (1.0 - _SURFACE_LIFT / jnp.maximum(dist, _SURFACE_LIFT))[:, None]
+    visible = on & (dist <= grid.max_range) & ~hidden(lifted[:, 0], lifted[:, 1], obs)
+    row = jnp.floor((grid.ahead - pts[:, 0]) / res).astype(jnp.int32)
+    col = jnp.floor((0.5 * n * res - pts[:, 1]) / res).astype(jnp.int32)
+    inside = visible & (row >= 0) & (row < n) & (col >= 0) & (col < n)
+    flat = jnp.where(inside, row * n + col, n * n)  # n * n collects the rest
+    return jnp.zeros(n * n + 1, bool).at[flat].set(True)[: n * n].reshape(n, n)
+
+
+def occupancy_grid(obs: Obstacles, grid: GridParams):
+    """The OGM (size, size) of FREE / OCCUPIED / UNKNOWN; obstacles in the LIDAR frame."""
+    cells = cell_geometry(grid)
+    unknown = hidden(cells.x, cells.y, obs) | (cells.r_centre > grid.max_range)
+    return jnp.where(occupied_cells(obs, grid), OCCUPIED, jnp.where(unknown, UNKNOWN, FREE))
+
+
+def scan(obs: Obstacles, n_beams: int, max_range):
+    """A finite LIDAR scan: hit distance (n_beams,) per beam, inf where nothing is hit in range.
+
+    Beam b points at -pi + (b + 1/2) 2 pi / n_beams in the LIDAR frame.
+    """
+    dirs = jnp.asarray(beam_directions(n_beams))
+    dist = jnp.full((n_beams,), jnp.inf)
+    if obs.ped_centres.shape[0]:
+        radii = jnp.broadcast_to(obs.ped_radius, obs.ped_on.shape)
+        d = jax.vmap(geometry.ray_circle_distance, in_axes=(None, 0, 0))(dirs, obs.ped_centres, radii)
+        dist = jnp.minimum(dist, jnp.where(obs.ped_on[:, None], d, jnp.inf).min(0))
+    if obs.boxes.shape[0]:
+        d = jax.vmap(geometry.ray_box_distance, in_axes=(None, 0))(dirs, obs.boxes)
+        dist = jnp.minimum(dist, jnp.where(obs.box_on[:, None], d, jnp.inf).min(0))
+    if obs.barrier_radii.shape[0]:
+        d = jax.vmap(geometry.ray_circle_distance, in_axes=(None, 0, 0))(
+            dirs, obs.barrier_centres, obs.barrier_radii
+        )
+        dist = jnp.minimum(dist, d.min(0))
+    return jnp.where(dist <= max_range, dist, jnp.inf)
