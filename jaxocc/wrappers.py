@@ -1,8 +1,13 @@
 """Auto-reset for batched training: wrap an Env, then `jax.vmap` its reset and step.
 
-On the step that ends an episode, `step` returns the observation of the new episode and puts the
-finished episode's last observation in info["final_obs"]; info["terminated"] and
-info["truncated"] stay apart, so a learner bootstraps from final_obs on truncation only.
+When an episode ends, `step` starts a new one (from `key`) and returns the new episode's first
+observation; the finished episode's last observation is in info["final_obs"], and
+info["terminated"] / info["truncated"] stay apart, so a learner bootstraps from final_obs on
+truncation only.
+
+Every step also builds a fresh episode and its observation, and keeps it only where the episode
+ended. Gathering just the finished envs into a smaller block was measured slower on CPU (the
+gather and scatter of observations cost more than the ray casts they save): see the README.
 """
 from __future__ import annotations
 
@@ -13,7 +18,7 @@ from jaxocc.env import Env, EnvParams, EnvState
 
 
 class AutoReset:
-    """An Env whose step starts a new episode (from `key`) whenever the current one ends."""
+    """An Env whose step restarts the episode when it ends. Batch it with jax.vmap."""
 
     def __init__(self, env: Env):
         self.env = env
@@ -22,9 +27,9 @@ class AutoReset:
         return self.env.reset(key, params)
 
     def step(self, key, state: EnvState, action, params: EnvParams):
+        """(obs, state, reward, done, info) with info["final_obs"]; restarts from `key` on done."""
         obs, state, reward, done, info = self.env.step(key, state, action, params)
-        obs_reset, state_reset = self.env.reset(key, params)
-        state = jax.tree.map(lambda a, b: jnp.where(done, a, b), state_reset, state)
+        obs_new, state_new = self.env.reset(jax.random.fold_in(key, 1), params)
         info = dict(info, final_obs=obs)
-        obs = jnp.where(done, obs_reset, obs)
-        return obs, state, reward, done, info
+        state = jax.tree.map(lambda new, old: jnp.where(done, new, old), state_new, state)
+        return jnp.where(done, obs_new, obs), state, reward, done, info
