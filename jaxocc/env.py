@@ -112,6 +112,10 @@ class Env:
     def reset(self, key, params: EnvParams) -> Tuple[jnp.ndarray, EnvState]:
         """A new episode: (obs (size, size, 4), state)."""
         params = self._checked_params(params)
+        return self.observe(self.initial_state(key, params), params, first=True)
+
+    def initial_state(self, key, params: EnvParams) -> EnvState:
+        """A new episode's state, before anything is observed (its `ogm` is not yet set)."""
         lay = params.layout
         difficulty = jnp.clip(jnp.asarray(params.difficulty, jnp.int32), 1, N_DIFFICULTIES)
         k_v, k_ped, k_veh = jax.random.split(key, 3)
@@ -144,9 +148,19 @@ class Env:
             barrier_radius=jnp.asarray(radius, jnp.float32),
             ogm=jnp.zeros((params.grid.size, params.grid.size)),
         )
+        return state
+
+    def observe(self, state: EnvState, params: EnvParams, first=False) -> Tuple[jnp.ndarray, EnvState]:
+        """Perceive from `state`: (obs, state with its `ogm` updated).
+
+        The previous-OGM channel is state.ogm, or the new OGM itself where `first` (bool, a new
+        episode) is true.
+        """
         grid_now = self.perceive(state, params)
-        state = state.replace(ogm=grid_now)
-        return self._stack_obs(state, grid_now, grid_now, params), state
+        grid_prev = jnp.where(first, grid_now, state.ogm)
+        speed = jnp.full_like(grid_now, state.ego.v / params.speed_scale)
+        obs = jnp.stack([grid_now, grid_prev, self.road_channel(state, params), speed], axis=-1)
+        return obs, state.replace(ogm=grid_now)
 
     def step(
         self, key, state: EnvState, action, params: EnvParams
@@ -159,6 +173,15 @@ class Env:
         """
         del key
         params = self._checked_params(params)
+        state, reward, done, info = self.transition(state, action, params)
+        obs, state = self.observe(state, params)
+        return obs, state, reward, done, info
+
+    def transition(self, state: EnvState, action, params: EnvParams):
+        """The dynamics of `step` without the observation: (state, reward, done, info).
+
+        The returned state's `ogm` is still the previous step's.
+        """
         dyn, lay = params.dynamics, params.layout
         action = jnp.asarray(action, jnp.float32)
         invalid = ~jnp.all(jnp.isfinite(action))
@@ -187,11 +210,6 @@ class Env:
         t = state.t + 1
         truncated = (t >= params.max_steps) & ~terminated
         r = reward.reward(ego.v, accel, ego.l, collision, lay.speed_limit)
-
-        moved = state.replace(ego=ego, accel=accel, t=t)
-        grid_now = self.perceive(moved, params)
-        obs = self._stack_obs(moved, grid_now, state.ogm, params)
-        new_state = moved.replace(ogm=grid_now)
         info = {
             "speed": ego.v,
             "accel": accel,
@@ -204,7 +222,7 @@ class Env:
             "difficulty": state.difficulty,
             "invalid_action": invalid,
         }
-        return obs, new_state, r, terminated | truncated, info
+        return state.replace(ego=ego, accel=accel, t=t), r, terminated | truncated, info
 
     # ------------------------------------------------------------------ pieces
     def ego_box(self, ego: EgoState, params: EnvParams) -> jnp.ndarray:
@@ -259,10 +277,6 @@ class Env:
         box = self.ego_box(state.ego, params)
         x, y = geometry.from_frame(cells.x, cells.y, box[0], box[1], box[2])
         return road.road_raster(x, y, params.layout)
-
-    def _stack_obs(self, state, grid_now, grid_prev, params):
-        speed = jnp.full_like(grid_now, state.ego.v / params.speed_scale)
-        return jnp.stack([grid_now, grid_prev, self.road_channel(state, params), speed], axis=-1)
 
     def _checked_params(self, params: EnvParams) -> EnvParams:
         if not isinstance(params, EnvParams):

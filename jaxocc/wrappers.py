@@ -5,9 +5,10 @@ observation; the finished episode's last observation is in info["final_obs"], an
 info["terminated"] / info["truncated"] stay apart, so a learner bootstraps from final_obs on
 truncation only.
 
-Every step also builds a fresh episode and its observation, and keeps it only where the episode
-ended. Gathering just the finished envs into a smaller block was measured slower on CPU (the
-gather and scatter of observations cost more than the ray casts they save): see the README.
+A fresh episode's state is sampled every step (cheap) and kept where the episode ended; the
+observation is then computed once, from the chosen state. final_obs is a second observation,
+computed only if it is used (XLA drops it otherwise). Selecting between two finished observations
+instead was measured 3x slower on CPU, as XLA fuses both ray casts into the select.
 """
 from __future__ import annotations
 
@@ -28,8 +29,11 @@ class AutoReset:
 
     def step(self, key, state: EnvState, action, params: EnvParams):
         """(obs, state, reward, done, info) with info["final_obs"]; restarts from `key` on done."""
-        obs, state, reward, done, info = self.env.step(key, state, action, params)
-        obs_new, state_new = self.env.reset(jax.random.fold_in(key, 1), params)
-        info = dict(info, final_obs=obs)
-        state = jax.tree.map(lambda new, old: jnp.where(done, new, old), state_new, state)
-        return jnp.where(done, obs_new, obs), state, reward, done, info
+        env = self.env
+        params = env._checked_params(params)
+        moved, reward, done, info = env.transition(state, action, params)
+        final_obs, _ = env.observe(moved, params)
+        fresh = env.initial_state(jax.random.fold_in(key, 1), params)
+        state = jax.tree.map(lambda new, old: jnp.where(done, new, old), fresh, moved)
+        obs, state = env.observe(state, params, first=done)
+        return obs, state, reward, done, dict(info, final_obs=final_obs)

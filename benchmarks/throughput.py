@@ -1,0 +1,170 @@
+"""Env-steps per second of the JAX simulator, side by side over batch sizes and host devices.
+
+    python -m benchmarks.throughput [--batch-sizes 1 64 1024 4096] [--devices 1 2] [--out FILE]
+
+A step is a full auto-reset step (`jaxocc.AutoReset` under `jax.vmap`): ego motion on 10 sub-steps
+with collision checks, pedestrians, the reward, and the whole 4-channel observation (both OGM
+frames, the road raster, the speed plane), plus a fresh episode and its observation for every env.
+Actions are uniform over the action box. Steps run inside one `lax.scan` per call; the figure is
+the best of `--repeats` timed calls after a compile call. With 2 devices the env axis is sharded
+over 2 XLA host devices (`--xla_force_host_platform_device_count=2`), each in its own process.
+
+The last column is a reference: the same batch of 1024 envs taking a finite 720-beam LIDAR scan
+(`Env.scan`) and nothing else.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import platform
+import subprocess
+import sys
+import time
+
+DEFAULT_OUT = pathlib.Path("benchmarks/results/throughput.json")
+
+
+def measure(scene: str, batch: int, steps: int, repeats: int) -> float:
+    """Env-steps/s of `batch` auto-reset envs of `scene`, sharded over all local devices."""
+    import jax
+    import jax.numpy as jnp
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    import jaxocc
+
+    env = jaxocc.make(scene)
+    auto = jaxocc.AutoReset(env)
+    params = env.make_params(difficulty=5)
+    devices = jax.devices()
+    if batch % len(devices):
+        raise ValueError(f"batch {batch} does not split over {len(devices)} devices")
+    sharding = NamedSharding(Mesh(devices, ("env",)), PartitionSpec("env"))
+    lo = jnp.array([params.dynamics.v_f_range[0], params.dynamics.l_f_range[0]])
+    hi = jnp.array([params.dynamics.v_f_range[1], params.dynamics.l_f_range[1]])
+    step = jax.vmap(auto.step, in_axes=(0, 0, 0, None))
+
+    def body(state, key):
+        k_act, k_env = jax.random.split(key)
+        action = jax.random.uniform(k_act, (batch, 2), minval=lo, maxval=hi)
+        obs, state, reward, done, _ = step(jax.random.split(k_env, batch), state, action, params)
+        return state, obs.sum() + reward.sum() + done.sum()
+
+    @jax.jit
+    def run(state, key):
+        return jax.lax.scan(body, state, jax.random.split(key, steps))
+
+    keys = jax.device_put(jax.random.split(jax.random.PRNGKey(0), batch), sharding)
+    _, state = jax.jit(jax.vmap(auto.reset, in_axes=(0, None)), out_shardings=sharding)(keys, params)
+    state, out = jax.block_until_ready(run(state, jax.random.PRNGKey(1)))
+    best = float("inf")
+    for i in range(repeats):
+        start = time.perf_counter()
+        state, out = jax.block_until_ready(run(state, jax.random.PRNGKey(2 + i)))
+        best = min(best, time.perf_counter() - start)
+    return batch * steps / best
+
+
+def measure_scan(scene: str, batch: int, repeats: int) -> float:
+    """Scans/s of a finite 720-beam LIDAR over `batch` envs (reference)."""
+    import jax
+
+    import jaxocc
+
+    env = jaxocc.make(scene)
+    params = env.make_params(difficulty=5)
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    _, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
+    scan = jax.jit(jax.vmap(lambda s: env.scan(s, params)))
+    jax.block_until_ready(scan(state))
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(scan(state))
+        best = min(best, time.perf_counter() - start)
+    return batch / best
+
+
+def worker(args) -> dict:
+    """Run in a process whose XLA_FLAGS fix the device count; return the figures."""
+    import jax
+
+    results = {}
+    for scene in args.scenes:
+        row = {}
+        for batch in args.batch_sizes:
+            steps = max(args.steps, 8192 // batch)
+            if batch % jax.device_count():
+                continue
+            row[str(batch)] = measure(scene, batch, steps, args.repeats)
+        results[scene] = row
+    if jax.device_count() == 1:
+        results["scan_720_beams_batch_1024"] = {s: measure_scan(s, 1024, args.repeats) for s in args.scenes}
+    return results
+
+
+def run_with_devices(n: int, argv) -> dict:
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={n}").strip()
+    cmd = [sys.executable, "-m", "benchmarks.throughput", "--worker", *argv]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"benchmark worker with {n} devices failed:\n{done.stderr[-3000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", nargs="+", default=["pedestrian_crossing", "curved_road"])
+    parser.add_argument("--batch-sizes", nargs="+", type=int, default=[1, 64, 1024, 4096])
+    parser.add_argument("--devices", nargs="+", type=int, default=[1, 2])
+    parser.add_argument("--steps", type=int, default=32, help="scan length per timed call (at least)")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if min(args.batch_sizes) <= 0 or min(args.devices) <= 0 or args.steps <= 0 or args.repeats <= 0:
+        parser.error("batch sizes, devices, steps and repeats must be > 0")
+    if args.worker:
+        print(json.dumps(worker(args)))
+        return None
+    import jaxocc  # noqa: F401  (fail early with a clear import error)
+
+    shared = ["--scenes", *args.scenes, "--batch-sizes", *map(str, args.batch_sizes),
+              "--steps", str(args.steps), "--repeats", str(args.repeats)]
+    by_devices = {str(n): run_with_devices(n, shared) for n in args.devices}
+    from jaxocc.ogm import GridParams
+
+    grid = GridParams()
+    report = {
+        "what": "env-steps/s of jaxocc.AutoReset under vmap (full step incl. both OGM frames), difficulty 5",
+        "grid": {"size": grid.size, "resolution_m": grid.resolution, "behind_m": grid.behind,
+                 "max_range_m": grid.max_range, "rays": "exact, one per cell centre and surface sample",
+                 "box_samples": grid.box_samples, "ped_samples": grid.ped_samples,
+                 "barrier_samples": grid.barrier_samples},
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
+        "env_steps_per_s": {n: {s: r for s, r in res.items() if s in args.scenes} for n, res in by_devices.items()},
+        "reference_scan_720_beams_per_s": by_devices.get("1", {}).get("scan_720_beams_batch_1024"),
+    }
+    header = f"{'scene':20s} {'devices':>7s} " + " ".join(f"{'B=' + str(b):>11s}" for b in args.batch_sizes)
+    print(header)
+    best = {}
+    for n, res in report["env_steps_per_s"].items():
+        for scene, row in res.items():
+            cells = " ".join(f"{row[str(b)]:>11,.0f}" if str(b) in row else f"{'-':>11s}" for b in args.batch_sizes)
+            print(f"{scene:20s} {n:>7s} {cells}")
+            best[scene] = max(best.get(scene, 0.0), max(row.values(), default=0.0))
+    if report["reference_scan_720_beams_per_s"]:
+        ref = report["reference_scan_720_beams_per_s"]
+        print("reference: 720-beam LIDAR scan alone, B=1024: " + ", ".join(f"{s} {v:,.0f}/s" for s, v in ref.items()))
+    report["best_env_steps_per_s"] = best
+    print("best: " + ", ".join(f"{s} {v:,.0f} env-steps/s" for s, v in best.items()))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2))
+    print(f"wrote {args.out}")
+    return report
+
+
+if __name__ == "__main__":
+    main()

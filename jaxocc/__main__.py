@@ -1,0 +1,116 @@
+"""The main job's built-in default: render both scenes and run a short batched rollout.
+
+    python -m jaxocc [--out out] [--envs 256] [--steps 60] [--difficulty 5] [--seed 0]
+
+Writes out/<scene>.png (scene and observation) and out/rollout.json, and prints per scene the
+episodes finished, collision rate, mean return and speed of a constant-speed driver (the speed
+limit, centred in its lane), and the env-steps/s of the batched rollout.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxocc
+from jaxocc.render import render
+
+
+def _show_frame(env, params, seed: int, steps: int):
+    """Reset from `seed`, drive at 80% of the speed limit for `steps` steps; (state, obs)."""
+    obs, state = env.reset(jax.random.PRNGKey(seed), params)
+    action = jnp.array([0.8 * float(params.layout.speed_limit), 0.0])
+    for _ in range(steps):
+        obs, state, *_ = env.step(None, state, action, params)
+    return state, obs
+
+
+def _frame_seed(env, params, steps: int) -> int:
+    """A seed whose frame after `steps` steps shows the hazard: a stopped vehicle 10-40 m ahead,
+    or a pedestrian already out."""
+    for seed in range(200):
+        state, _ = _show_frame(env, params, seed, steps)
+        lay = params.layout
+        if lay.has_stopped_vehicle:
+            ahead = np.hypot(*np.asarray(state.boxes[-1, :2] - env.ego_box(state.ego, params)[:2]))
+            if bool(state.box_on[-1]) and 10.0 < ahead < 40.0:
+                return seed
+        elif lay.n_pedestrians and np.asarray(state.peds.t0 <= steps).sum() >= 2:
+            return seed
+    return 0
+
+
+def rollout(env, params, n_envs: int, steps: int, seed: int):
+    """Constant-speed rollout of n_envs auto-reset envs; a dict of summary figures."""
+    auto = jaxocc.AutoReset(env)
+    keys = jax.random.split(jax.random.PRNGKey(seed), n_envs)
+    _, state = jax.vmap(auto.reset, in_axes=(0, None))(keys, params)
+    action = jnp.tile(jnp.array([float(params.layout.speed_limit), 0.0]), (n_envs, 1))
+
+    @jax.jit
+    def run(state, key):
+        def body(carry, k):
+            state, ret = carry
+            ks = jax.random.split(k, n_envs)
+            _, state, r, done, info = jax.vmap(auto.step, in_axes=(0, 0, 0, None))(ks, state, action, params)
+            ret = ret + r
+            out = (done, info["collision"], jnp.where(done, ret, 0.0), info["speed"])
+            return (state, jnp.where(done, 0.0, ret)), out
+
+        return jax.lax.scan(body, (state, jnp.zeros(n_envs)), jax.random.split(key, steps))
+
+    jax.block_until_ready(run(state, jax.random.PRNGKey(seed + 1)))  # compile
+    start = time.perf_counter()
+    _, (done, collision, returns, speed) = jax.block_until_ready(run(state, jax.random.PRNGKey(seed + 1)))
+    seconds = time.perf_counter() - start
+    done, collision = np.asarray(done), np.asarray(collision)
+    episodes = int(done.sum())
+    return {
+        "episodes": episodes,
+        "collision_rate": float(collision.sum() / max(episodes, 1)),
+        "mean_return": float(np.asarray(returns)[done].mean()) if episodes else float("nan"),
+        "mean_speed": float(np.asarray(speed).mean()),
+        "env_steps_per_s": n_envs * steps / seconds,
+    }
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(prog="python -m jaxocc", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out", help="output folder (default: out)")
+    parser.add_argument("--envs", type=int, default=256, help="parallel environments (default: 256)")
+    parser.add_argument("--steps", type=int, default=60, help="steps per environment (default: 60)")
+    parser.add_argument("--difficulty", type=int, default=5, help="1..5 (default: 5)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if args.envs <= 0 or args.steps <= 0:
+        parser.error("--envs and --steps must be > 0")
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = {}
+    for scene in sorted(jaxocc.SCENES):
+        env = jaxocc.make(scene)
+        try:
+            params = env.make_params(difficulty=args.difficulty)
+        except ValueError as err:
+            parser.error(str(err))
+        state, obs = _show_frame(env, params, _frame_seed(env, params, steps=4), steps=4)
+        picture = render(out / f"{scene}.png", env, state, obs, params)
+        stats = rollout(env, params, args.envs, args.steps, args.seed)
+        stats["picture"] = picture
+        results[scene] = stats
+        print(
+            f"{scene:20s} episodes {stats['episodes']:5d}  collisions {100 * stats['collision_rate']:5.1f}%  "
+            f"return {stats['mean_return']:7.2f}  speed {stats['mean_speed']:5.2f} m/s  "
+            f"{stats['env_steps_per_s']:,.0f} env-steps/s  -> {picture}"
+        )
+    (out / "rollout.json").write_text(json.dumps(results, indent=2))
+    return results
+
+
+if __name__ == "__main__":
+    main()
