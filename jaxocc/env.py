@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from jaxocc import actors, dynamics, geometry, ogm, reward, road
+from jaxocc import actors, dynamics, fusion, geometry, ogm, reward, road
 from jaxocc.dynamics import DynamicsParams, EgoState
 from jaxocc.ogm import GridParams
 from jaxocc.scenes import N_DIFFICULTIES, SceneLayout, get_layout
@@ -275,7 +275,9 @@ class Env:
         """Road raster (size, size) in the ego frame."""
         cells = ogm.cell_geometry(params.grid)
         box = self.ego_box(state.ego, params)
-        x, y = geometry.from_frame(cells.x, cells.y, box[0], box[1], box[2])
+        (pose,) = fusion.materialise(jnp.stack([box[0], box[1], jnp.cos(box[2]), jnp.sin(box[2])]))
+        x = pose[0] + pose[2] * cells.x - pose[3] * cells.y
+        y = pose[1] + pose[3] * cells.x + pose[2] * cells.y
         return road.road_raster(x, y, params.layout)
 
     def _checked_params(self, params: EnvParams) -> EnvParams:

@@ -90,41 +90,59 @@ def ray_box_distance(dirs, box):
     return jnp.where(hit, jnp.maximum(t_near, 0.0), jnp.inf)
 
 
-def circle_shadow(px, py, pr, centre, radius):
-    """Whether points P (px, py, |P| = pr) are hidden from the origin by the circle.
+# Shadows. Each obstacle's shadow test is split in two: a few coefficients computed once per
+# obstacle (with any trigonometry), and a per-point test that only multiplies, adds and compares.
+
+
+def circle_shadow_coefficients(centre, radius):
+    """Coefficients (6,) of the disc's shadow: cx, cy, sqrt(k2), k2, r^2 - d^2, origin inside."""
+    d2 = centre @ centre
+    k2 = jnp.maximum(d2 - radius * radius, 0.0)
+    return jnp.stack([centre[0], centre[1], jnp.sqrt(k2), k2, radius * radius - d2, (k2 <= 0.0) * 1.0])
+
+
+def circle_shadow(px, py, pr, coef):
+    """Whether points P (px, py, |P| = pr) are hidden from the origin by a disc.
 
     Exactly: the segment from the origin to P meets the disc. That is P inside the disc, or P in
     the wedge of the two tangents and beyond their chord. Everything is hidden when the origin is
-    inside the disc.
+    inside the disc. `coef` comes from `circle_shadow_coefficients`.
     """
-    d2 = centre @ centre
-    k2 = jnp.maximum(d2 - radius * radius, 0.0)
-    dot = px * centre[0] + py * centre[1]
-    behind = (dot >= pr * jnp.sqrt(k2)) & (dot >= k2)
-    inside = pr * pr - 2.0 * dot + d2 <= radius * radius
-    return behind | inside | (k2 <= 0.0)
+    dot = px * coef[0] + py * coef[1]
+    behind = (dot >= pr * coef[2]) & (dot >= coef[3])
+    inside = pr * pr - 2.0 * dot <= coef[4]
+    return behind | inside | (coef[5] > 0.0)
 
 
-def box_shadow(px, py, box):
-    """Whether points (px, py) are hidden from the origin by box (5,).
-
-    Exactly: the segment from the origin to the point meets the box. That is the point inside the
-    box, or in the wedge of the box's two silhouette corners and beyond the chord joining them.
-    Everything is hidden when the origin is inside the box.
-    """
+def box_shadow_coefficients(box):
+    """Coefficients (11,) of the box's shadow: silhouette corners e1 (CW-most) and e2, cos and sin
+    of its yaw, its centre, half sizes, and whether the origin is inside it."""
     corners = box_corners(box)  # (4, 2)
     u = box[:2]
     rel = jnp.arctan2(u[0] * corners[:, 1] - u[1] * corners[:, 0], corners @ u)
     e1 = corners[jnp.argmin(rel)]  # clockwise-most
     e2 = corners[jnp.argmax(rel)]  # counter-clockwise-most
-    in_wedge = (e1[0] * py - e1[1] * px >= 0.0) & (px * e2[1] - py * e2[0] >= 0.0)
-    chord = e2 - e1
-    beyond = chord[0] * (py - e1[1]) - chord[1] * (px - e1[0]) < 0.0
-    lx, ly = to_frame(px, py, box[0], box[1], box[2])
-    inside = (jnp.abs(lx) <= box[3]) & (jnp.abs(ly) <= box[4])
     ox, oy = to_frame(0.0, 0.0, box[0], box[1], box[2])
     origin_inside = (jnp.abs(ox) <= box[3]) & (jnp.abs(oy) <= box[4])
-    return (in_wedge & beyond) | inside | origin_inside
+    return jnp.concatenate(
+        [e1, e2, jnp.stack([jnp.cos(box[2]), jnp.sin(box[2])]), box[:2], box[3:5], origin_inside[None] * 1.0]
+    )
+
+
+def box_shadow(px, py, coef):
+    """Whether points (px, py) are hidden from the origin by a box.
+
+    Exactly: the segment from the origin to the point meets the box. That is the point inside the
+    box, or in the wedge of the box's two silhouette corners and beyond the chord joining them.
+    Everything is hidden when the origin is inside the box. `coef` comes from
+    `box_shadow_coefficients`.
+    """
+    e1x, e1y, e2x, e2y, c, s, bx, by, hl, hw, origin_inside = (coef[i] for i in range(11))
+    in_wedge = (e1x * py - e1y * px >= 0.0) & (px * e2y - py * e2x >= 0.0)
+    beyond = (e2x - e1x) * (py - e1y) - (e2y - e1y) * (px - e1x) < 0.0
+    dx, dy = px - bx, py - by
+    inside = (jnp.abs(c * dx + s * dy) <= hl) & (jnp.abs(c * dy - s * dx) <= hw)
+    return (in_wedge & beyond) | inside | (origin_inside > 0.0)
 
 
 def box_outline(box, k: int):

@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from jaxocc import geometry
+from jaxocc import fusion, geometry
 
 FREE = 0.0
 UNKNOWN = 0.5
@@ -129,17 +129,25 @@ class Obstacles(NamedTuple):
         )
 
 
+def shadow_coefficients(obs: Obstacles):
+    """Per-obstacle shadow coefficients: discs (n + k, 6) and boxes (m, 11), and their masks."""
+    radii = jnp.concatenate([jnp.broadcast_to(obs.ped_radius, obs.ped_on.shape), obs.barrier_radii])
+    centres = jnp.concatenate([obs.ped_centres, obs.barrier_centres])
+    discs = jax.vmap(geometry.circle_shadow_coefficients)(centres, radii)
+    disc_on = jnp.concatenate([obs.ped_on, jnp.ones(obs.barrier_radii.shape, bool)])
+    boxes = jax.vmap(geometry.box_shadow_coefficients)(obs.boxes)
+    return discs, disc_on, boxes, obs.box_on
+
+
 def hidden(px, py, obs: Obstacles):
     """Bool, shape of px: whether the ray from the origin to each point (px, py) is blocked."""
+    discs, disc_on, boxes, box_on = fusion.materialise(*shadow_coefficients(obs))
     pr = jnp.sqrt(px * px + py * py)
     out = jnp.zeros(jnp.shape(px), bool)
-    for i in range(obs.ped_centres.shape[0]):
-        shade = geometry.circle_shadow(px, py, pr, obs.ped_centres[i], obs.ped_radius)
-        out = out | (obs.ped_on[i] & shade)
-    for i in range(obs.boxes.shape[0]):
-        out = out | (obs.box_on[i] & geometry.box_shadow(px, py, obs.boxes[i]))
-    for i in range(obs.barrier_radii.shape[0]):
-        out = out | geometry.circle_shadow(px, py, pr, obs.barrier_centres[i], obs.barrier_radii[i])
+    for i in range(discs.shape[0]):
+        out = out | (disc_on[i] & geometry.circle_shadow(px, py, pr, discs[i]))
+    for i in range(boxes.shape[0]):
+        out = out | (box_on[i] & geometry.box_shadow(px, py, boxes[i]))
     return out
 
 

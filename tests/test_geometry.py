@@ -72,7 +72,7 @@ def test_shadows_equal_brute_force_ray_casting(seed):
     if bool(g.box_circle_overlap(b, jnp.zeros(2), 0.5)):
         b = b.at[0].add(20.0)
     want = _ray_blocked(pts, lambda d: g.ray_box_distance(d, b))
-    got = np.asarray(g.box_shadow(pts[:, 0], pts[:, 1], b))
+    got = np.asarray(g.box_shadow(pts[:, 0], pts[:, 1], g.box_shadow_coefficients(b)))
     assert want.sum() > 20
     assert (want != got).sum() <= 2  # points on the boundary may round either way
 
@@ -82,6 +82,6 @@ def test_shadows_equal_brute_force_ray_casting(seed):
         c = c + 20.0
     want = _ray_blocked(pts, lambda d: g.ray_circle_distance(d, c, radius))
     pr = np.linalg.norm(pts, axis=1)
-    got = np.asarray(g.circle_shadow(pts[:, 0], pts[:, 1], pr, c, radius))
+    got = np.asarray(g.circle_shadow(pts[:, 0], pts[:, 1], pr, g.circle_shadow_coefficients(c, radius)))
     assert want.sum() > 5
     assert (want != got).sum() <= 2
