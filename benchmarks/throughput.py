@@ -9,8 +9,9 @@ Actions are uniform over the action box. Steps run inside one `lax.scan` per cal
 the best of `--repeats` timed calls after a compile call. With 2 devices the env axis is sharded
 over 2 XLA host devices (`--xla_force_host_platform_device_count=2`), each in its own process.
 
-The last column is a reference: the same batch of 1024 envs taking a finite 720-beam LIDAR scan
-(`Env.scan`) and nothing else.
+Two more figures follow, on one device: the same step when info["final_obs"] is used too (a
+learner needs it on truncation; otherwise XLA skips it), and a reference: 1024 envs taking a
+finite 720-beam LIDAR scan (`Env.scan`) and nothing else.
 """
 from __future__ import annotations
 
@@ -26,8 +27,12 @@ import time
 DEFAULT_OUT = pathlib.Path("benchmarks/results/throughput.json")
 
 
-def measure(scene: str, batch: int, steps: int, repeats: int) -> float:
-    """Env-steps/s of `batch` auto-reset envs of `scene`, sharded over all local devices."""
+def measure(scene: str, batch: int, steps: int, repeats: int, final_obs: bool = False) -> float:
+    """Env-steps/s of `batch` auto-reset envs of `scene`, sharded over all local devices.
+
+    With final_obs the finished episodes' last observations are used too (a learner needs them
+    to bootstrap truncated episodes); otherwise XLA does not compute them.
+    """
     import jax
     import jax.numpy as jnp
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
@@ -48,8 +53,11 @@ def measure(scene: str, batch: int, steps: int, repeats: int) -> float:
     def body(state, key):
         k_act, k_env = jax.random.split(key)
         action = jax.random.uniform(k_act, (batch, 2), minval=lo, maxval=hi)
-        obs, state, reward, done, _ = step(jax.random.split(k_env, batch), state, action, params)
-        return state, obs.sum() + reward.sum() + done.sum()
+        obs, state, reward, done, info = step(jax.random.split(k_env, batch), state, action, params)
+        total = obs.sum() + reward.sum() + done.sum()
+        if final_obs:
+            total = total + info["final_obs"].sum()
+        return state, total
 
     @jax.jit
     def run(state, key):
@@ -101,6 +109,11 @@ def worker(args) -> dict:
         results[scene] = row
     if jax.device_count() == 1:
         results["scan_720_beams_batch_1024"] = {s: measure_scan(s, 1024, args.repeats) for s in args.scenes}
+        batch = max(args.batch_sizes)
+        steps = max(args.steps, 8192 // batch)
+        results["with_final_obs"] = {
+            s: {str(batch): measure(s, batch, steps, args.repeats, final_obs=True)} for s in args.scenes
+        }
     return results
 
 
@@ -146,6 +159,7 @@ def main(argv=None):
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
         "env_steps_per_s": {n: {s: r for s, r in res.items() if s in args.scenes} for n, res in by_devices.items()},
         "reference_scan_720_beams_per_s": by_devices.get("1", {}).get("scan_720_beams_batch_1024"),
+        "env_steps_per_s_with_final_obs_1_device": by_devices.get("1", {}).get("with_final_obs"),
     }
     header = f"{'scene':20s} {'devices':>7s} " + " ".join(f"{'B=' + str(b):>11s}" for b in args.batch_sizes)
     print(header)
@@ -158,6 +172,10 @@ def main(argv=None):
     if report["reference_scan_720_beams_per_s"]:
         ref = report["reference_scan_720_beams_per_s"]
         print("reference: 720-beam LIDAR scan alone, B=1024: " + ", ".join(f"{s} {v:,.0f}/s" for s, v in ref.items()))
+    if report["env_steps_per_s_with_final_obs_1_device"]:
+        fin = report["env_steps_per_s_with_final_obs_1_device"]
+        print("with info['final_obs'] used too, 1 device: "
+              + ", ".join(f"{s} B={b} {v:,.0f}/s" for s, row in fin.items() for b, v in row.items()))
     report["best_env_steps_per_s"] = best
     print("best: " + ", ".join(f"{s} {v:,.0f} env-steps/s" for s, v in best.items()))
     args.out.parent.mkdir(parents=True, exist_ok=True)
