@@ -111,7 +111,7 @@ class Env:
     # ------------------------------------------------------------------ API
     def reset(self, key, params: EnvParams) -> Tuple[jnp.ndarray, EnvState]:
         """A new episode: (obs (size, size, 4), state)."""
-        params = self._checked_params(params)
+        params = self.check_params(params)
         return self.observe(self.initial_state(key, params), params, first=True)
 
     def initial_state(self, key, params: EnvParams) -> EnvState:
@@ -172,7 +172,7 @@ class Env:
         `key` is unused (the scene is random only at reset) and kept for the gymnax signature.
         """
         del key
-        params = self._checked_params(params)
+        params = self.check_params(params)
         state, reward, done, info = self.transition(state, action, params)
         obs, state = self.observe(state, params)
         return obs, state, reward, done, info
@@ -280,7 +280,8 @@ class Env:
         y = pose[1] + pose[3] * cells.x + pose[2] * cells.y
         return road.road_raster(x, y, params.layout)
 
-    def _checked_params(self, params: EnvParams) -> EnvParams:
+    def check_params(self, params: EnvParams) -> EnvParams:
+        """`params`, validated and checked to be EnvParams of this scene (else a clear error)."""
         if not isinstance(params, EnvParams):
             raise TypeError(f"params must be EnvParams, got {type(params).__name__}")
         if params.layout.name != self.layout.name:

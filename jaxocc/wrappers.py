@@ -30,7 +30,7 @@ class AutoReset:
     def step(self, key, state: EnvState, action, params: EnvParams):
         """(obs, state, reward, done, info) with info["final_obs"]; restarts from `key` on done."""
         env = self.env
-        params = env._checked_params(params)
+        params = env.check_params(params)
         moved, reward, done, info = env.transition(state, action, params)
         final_obs, _ = env.observe(moved, params)
         fresh = env.initial_state(jax.random.fold_in(key, 1), params)

@@ -44,9 +44,10 @@ def test_difficulty_moves_the_occluder_and_barrier_closer():
     assert np.all(np.diff(rim_gap) < 0)
 
 
-def test_stopped_vehicle_in_about_half_of_the_episodes():
+def test_stopped_vehicle_in_about_half_of_the_episodes(curved):
     keys = jax.random.split(jax.random.PRNGKey(2), 2000)
-    boxes, present = jax.vmap(lambda k: actors.sample_stopped_vehicle(k, CURVED_ROAD))(keys)
+    _, states = jax.vmap(curved.reset, in_axes=(0, None))(keys, curved.make_params(difficulty=5))
+    boxes, present = states.boxes[:, 0], states.box_on[:, 0]
     frac = float(jnp.mean(present))
     assert 0.45 < frac < 0.55  # binomial sd 0.011
     l = road.lateral_offset(boxes[:, 0], boxes[:, 1], CURVED_ROAD)

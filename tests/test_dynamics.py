@@ -1,8 +1,11 @@
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from jaxocc import dynamics
 from jaxocc.dynamics import DynamicsParams, EgoState
@@ -66,3 +69,20 @@ def test_lateral_rate_is_limited_by_speed():
 def test_actions_are_clipped_to_the_box():
     clipped = dynamics.clip_action(jnp.array([100.0, -10.0]), P)
     assert clipped.tolist() == [P.v_f_range[1], P.l_f_range[0]]
+
+
+_substep = jax.jit(dynamics.substep)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    v0=st.floats(0.0, 25.0),
+    actions=st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-50.0, 50.0)), min_size=1, max_size=30),
+)
+def test_any_clipped_action_sequence_keeps_speed_and_offset_in_range(v0, actions):
+    e = ego(v0)
+    for v_f, l_f in actions:
+        e = _substep(e, dynamics.clip_action(jnp.array([v_f, l_f], jnp.float32), P), P)
+        assert float(e.v) >= 0.0
+        assert abs(float(e.l)) <= P.l_f_range[1] + 1e-5
+        assert abs(float(e.heading)) <= math.atan(P.lateral_ratio) + 1e-5

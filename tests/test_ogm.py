@@ -109,6 +109,15 @@ def test_default_surface_sampling_is_finer_than_half_a_cell():
         assert np.linalg.norm(np.diff(arc, axis=0), axis=1).max() <= GRID.resolution / 2
 
 
+def test_default_grid_sees_past_the_stopping_distance():
+    from jaxocc.scenes import SCENES
+
+    for lay in SCENES.values():
+        stopping = lay.speed_limit**2 / (2 * 4.0)  # from the speed limit at 4 m/s^2
+        assert GRID.ahead > stopping + lay.ego_length / 2
+        assert GRID.max_range >= float(np.hypot(GRID.ahead, GRID.size * GRID.resolution / 2))
+
+
 def test_bad_grid_values_are_refused():
     with pytest.raises(ValueError, match="grid size"):
         GridParams(size=0).validate()
