@@ -130,18 +130,22 @@ class Obstacles(NamedTuple):
 
 
 def shadow_coefficients(obs: Obstacles):
-    """Per-obstacle shadow coefficients: discs (n + k, 6) and boxes (m, 11), and their masks."""
+    """Per-obstacle shadow coefficients: discs (n + k, 6) and boxes (m, 11), and their masks.
+
+    They are materialised (`fusion.materialise`) so the per-point tests only read them.
+    """
     radii = jnp.concatenate([jnp.broadcast_to(obs.ped_radius, obs.ped_on.shape), obs.barrier_radii])
     centres = jnp.concatenate([obs.ped_centres, obs.barrier_centres])
     discs = jax.vmap(geometry.circle_shadow_coefficients)(centres, radii)
     disc_on = jnp.concatenate([obs.ped_on, jnp.ones(obs.barrier_radii.shape, bool)])
     boxes = jax.vmap(geometry.box_shadow_coefficients)(obs.boxes)
-    return discs, disc_on, boxes, obs.box_on
+    return fusion.materialise(discs, disc_on, boxes, obs.box_on)
 
 
-def hidden(px, py, obs: Obstacles):
-    """Bool, shape of px: whether the ray from the origin to each point (px, py) is blocked."""
-    discs, disc_on, boxes, box_on = fusion.materialise(*shadow_coefficients(obs))
+def hidden(px, py, shadows):
+    """Bool, shape of px: whether the ray from the origin to each point (px, py) is blocked by an
+    obstacle; `shadows` comes from `shadow_coefficients`."""
+    discs, disc_on, boxes, box_on = shadows
     pr = jnp.sqrt(px * px + py * py)
     out = jnp.zeros(jnp.shape(px), bool)
     for i in range(discs.shape[0]):
@@ -174,13 +178,13 @@ def surface_samples(obs: Obstacles, grid: GridParams):
 _SURFACE_LIFT = 0.02
 
 
-def occupied_cells(obs: Obstacles, grid: GridParams):
+def occupied_cells(obs: Obstacles, grid: GridParams, shadows):
     """Bool (size, size): cells that hold a visible surface sample within max_range."""
     n, res = grid.size, grid.resolution
     pts, on = surface_samples(obs, grid)
     dist = jnp.sqrt(jnp.sum(pts * pts, axis=-1))
     lifted = pts * (1.0 - _SURFACE_LIFT / jnp.maximum(dist, _SURFACE_LIFT))[:, None]
-    visible = on & (dist <= grid.max_range) & ~hidden(lifted[:, 0], lifted[:, 1], obs)
+    visible = on & (dist <= grid.max_range) & ~hidden(lifted[:, 0], lifted[:, 1], shadows)
     row = jnp.floor((grid.ahead - pts[:, 0]) / res).astype(jnp.int32)
     col = jnp.floor((0.5 * n * res - pts[:, 1]) / res).astype(jnp.int32)
     inside = visible & (row >= 0) & (row < n) & (col >= 0) & (col < n)
@@ -191,8 +195,9 @@ def occupied_cells(obs: Obstacles, grid: GridParams):
 def occupancy_grid(obs: Obstacles, grid: GridParams):
     """The OGM (size, size) of FREE / OCCUPIED / UNKNOWN; obstacles in the LIDAR frame."""
     cells = cell_geometry(grid)
-    unknown = hidden(cells.x, cells.y, obs) | (cells.r_centre > grid.max_range)
-    return jnp.where(occupied_cells(obs, grid), OCCUPIED, jnp.where(unknown, UNKNOWN, FREE))
+    shadows = shadow_coefficients(obs)
+    unknown = hidden(cells.x, cells.y, shadows) | (cells.r_centre > grid.max_range)
+    return jnp.where(occupied_cells(obs, grid, shadows), OCCUPIED, jnp.where(unknown, UNKNOWN, FREE))
 
 
 def scan(obs: Obstacles, n_beams: int, max_range):
