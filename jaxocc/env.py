@@ -171,17 +171,18 @@ class Env:
         mode; otherwise it is replaced by "hold speed and offset" and info["invalid_action"] is set.
         `key` is unused (the scene is random only at reset) and kept for the gymnax signature.
         """
-        del key
         params = self.check_params(params)
-        state, reward, done, info = self.transition(state, action, params)
+        state, reward, done, info = self.transition(key, state, action, params)
         obs, state = self.observe(state, params)
         return obs, state, reward, done, info
 
-    def transition(self, state: EnvState, action, params: EnvParams):
+    def transition(self, key, state: EnvState, action, params: EnvParams):
         """The dynamics of `step` without the observation: (state, reward, done, info).
 
-        The returned state's `ogm` is still the previous step's.
+        The returned state's `ogm` is still the previous step's. `key` is unused (the scene is
+        random only at reset).
         """
+        del key
         dyn, lay = params.dynamics, params.layout
         action = jnp.asarray(action, jnp.float32)
         invalid = ~jnp.all(jnp.isfinite(action))

@@ -91,9 +91,14 @@ def td_target(reward, discount, terminated, next_value):
     return reward + keep * next_value
 
 
-def dqn_loss(q_taken, target, kappa: float = 1.0):
-    """DQN loss: Huber (kappa) of the TD error, target under stop-gradient, mean over the batch."""
-    return jnp.mean(huber(jax.lax.stop_gradient(target) - q_taken, kappa))
+def dqn_loss(q_taken, target, kappa: float = float("inf")):
+    """DQN loss: Huber (kappa) of the TD error, target under stop-gradient, mean over the batch.
+
+    The default kappa = inf is the squared error, whose minimiser is the mean: a Huber loss with a
+    small kappa tends to a median-like value when rewards are large (a -20 cliff, a collision).
+    """
+    u = jax.lax.stop_gradient(target) - q_taken
+    return jnp.mean(0.5 * u * u if kappa == float("inf") else huber(u, kappa))
 
 
 def next_action(next_z, action, spec: str, target: str):

@@ -19,7 +19,11 @@ from jaxocc.env import Env, EnvParams, EnvState
 
 
 class AutoReset:
-    """An Env whose step restarts the episode when it ends. Batch it with jax.vmap."""
+    """An env whose step restarts the episode when it ends. Batch it with jax.vmap.
+
+    The env provides check_params, initial_state, transition and observe (as `jaxocc.Env` and
+    `jaxocc.cliffwalk.CliffWalk` do).
+    """
 
     def __init__(self, env: Env):
         self.env = env
@@ -31,7 +35,7 @@ class AutoReset:
         """(obs, state, reward, done, info) with info["final_obs"]; restarts from `key` on done."""
         env = self.env
         params = env.check_params(params)
-        moved, reward, done, info = env.transition(state, action, params)
+        moved, reward, done, info = env.transition(key, state, action, params)
         final_obs, _ = env.observe(moved, params)
         fresh = env.initial_state(jax.random.fold_in(key, 1), params)
         state = jax.tree.map(lambda new, old: jnp.where(done, new, old), fresh, moved)

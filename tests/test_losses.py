@@ -115,9 +115,10 @@ def test_truncated_steps_bootstrap_and_terminal_steps_do_not():
 
 
 def test_dqn_loss_by_hand():
-    # TD errors 0.5 (inside kappa = 1: 0.125) and -3 (outside: 2.5).
-    got = losses.dqn_loss(jnp.array([1.0, 4.0]), jnp.array([1.5, 1.0]))
-    assert float(got) == pytest.approx((0.125 + 2.5) / 2)
+    # TD errors 0.5 and -3: squared by default (0.125, 4.5); with kappa = 1 the -3 gives 2.5.
+    q, target = jnp.array([1.0, 4.0]), jnp.array([1.5, 1.0])
+    assert float(losses.dqn_loss(q, target)) == pytest.approx((0.125 + 4.5) / 2)
+    assert float(losses.dqn_loss(q, target, kappa=1.0)) == pytest.approx((0.125 + 2.5) / 2)
 
 
 def test_sac_losses_by_hand():

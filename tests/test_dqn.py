@@ -1,0 +1,67 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxocc import cliffwalk, dqn
+from jaxocc.networks import monotone_quantiles
+
+CLIFF = cliffwalk.CliffWalk()
+# The cliff-walk settings the DQN family is tested with (4 x 8 grid, tabular one-hot input).
+SETTINGS = dict(gamma=0.99, lr=1e-3, num_envs=16, batch_size=64, buffer_size=50_000, learning_starts=1_000,
+                updates_per_step=1, target_period=200, eps_decay_steps=50_000, eps_end=0.1, features=64)
+
+
+def train(name, slip, chunks=40, seed=0, **overrides):
+    params = cliffwalk.CliffParams(slip=slip)
+    cfg = dqn.agent_config(name, **{**SETTINGS, "n_quantiles": 64, **overrides})
+    agent = dqn.DQN(CLIFF, params, cfg, n_actions=4)
+    ts = agent.init(jax.random.PRNGKey(seed))
+    chunk = jax.jit(agent.train_chunk, static_argnums=1)
+    for _ in range(chunks):
+        ts, metrics = chunk(ts, 250)
+    return agent, ts, params
+
+
+def test_registry_and_bad_config():
+    assert set(dqn.AGENTS) == {"dqn", "qr-dqn", "cqr-dqn-pi", "cqr-dqn-tau"}
+    assert dqn.agent_config("dqn").n_quantiles == 1
+    cfg = dqn.agent_config("cqr-dqn-tau")
+    assert (cfg.value, cfg.target) == ("q1", "tau")
+    with pytest.raises(ValueError, match="unknown agent 'dqn2'.*cqr-dqn-pi"):
+        dqn.agent_config("dqn2")
+    with pytest.raises(ValueError, match="larger than the buffer"):
+        dqn.agent_config("qr-dqn", batch_size=512, buffer_size=100)
+    with pytest.raises(ValueError, match="valid values"):
+        dqn.agent_config("qr-dqn", value="best")
+    with pytest.raises(ValueError, match="num_envs"):
+        dqn.agent_config("qr-dqn", num_envs=0)
+
+
+def test_monotone_quantile_head():
+    z = monotone_quantiles(jnp.array([[3.0, -5.0, 0.0, 2.0]]))
+    assert (np.diff(np.asarray(z), axis=-1) > 0).all()
+    assert float(z[0, 0]) == 3.0  # q_1 is the first output, and the lowest
+
+
+def test_training_is_deterministic_for_a_seed():
+    a = train("qr-dqn", 0.1, chunks=6, n_quantiles=8)[1]
+    b = train("qr-dqn", 0.1, chunks=6, n_quantiles=8)[1]
+    for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["dqn", "qr-dqn"])
+@pytest.mark.parametrize("slip, path", [(0.01, 1), (0.1, 2)])
+def test_mean_valued_agents_take_the_paper_paths_and_learn_the_optimal_values(name, slip, path):
+    """The paper's Figure 2: maximising the mean goes along the cliff (path 1) at p = 0.01 and
+    keeps a row of margin (path 2) at p = 0.1; the values at S match value iteration."""
+    agent, ts, params = train(name, slip)
+    got = cliffwalk.path_kind(CLIFF.greedy_path(lambda o: agent.greedy(ts.params, o), params), params)
+    assert got == path
+    start = CLIFF.obs(CLIFF.initial_state(None, params), params)
+    learned = np.asarray(agent.values(ts.params, start))
+    optimal = cliffwalk.optimal_values(params, gamma=SETTINGS["gamma"])[params.rows - 1, 0]
+    assert abs(learned.max() - optimal.max()) < 1.5
+    assert int(np.argmax(learned)) == int(np.argmax(optimal)) == cliffwalk.UP
