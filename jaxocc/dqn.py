@@ -206,9 +206,11 @@ AGENTS = {
 
 
 def agent_config(name: str, **overrides) -> DQNConfig:
-    """The DQNConfig of agent `name`, with `overrides`; raises ValueError listing the valid names."""
+    """The DQNConfig of agent `name` with other fields overridden; raises ValueError on an unknown
+    name (listing the valid ones) or on an override of a field that defines the agent."""
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; valid DQN-family agents: {', '.join(AGENTS)}")
-    fields = dict(AGENTS[name])
-    fields.update(overrides)
-    return DQNConfig(**fields).validate()
+    for field, value in AGENTS[name].items():
+        if field in overrides and overrides[field] != value:
+            raise ValueError(f"agent {name!r} has {field}={value!r}; got {overrides[field]!r}")
+    return DQNConfig(**{**overrides, **AGENTS[name]}).validate()

@@ -14,7 +14,8 @@ SETTINGS = dict(gamma=0.99, lr=1e-3, num_envs=16, batch_size=64, buffer_size=50_
 
 def train(name, slip, chunks=40, seed=0, **overrides):
     params = cliffwalk.CliffParams(slip=slip)
-    cfg = dqn.agent_config(name, **{**SETTINGS, "n_quantiles": 64, **overrides})
+    quantiles = {} if name == "dqn" else {"n_quantiles": 64}
+    cfg = dqn.agent_config(name, **{**SETTINGS, **quantiles, **overrides})
     agent = dqn.DQN(CLIFF, params, cfg, n_actions=4)
     ts = agent.init(jax.random.PRNGKey(seed))
     chunk = jax.jit(agent.train_chunk, static_argnums=1)
@@ -33,9 +34,14 @@ def test_registry_and_bad_config():
     with pytest.raises(ValueError, match="larger than the buffer"):
         dqn.agent_config("qr-dqn", batch_size=512, buffer_size=100)
     with pytest.raises(ValueError, match="valid values"):
-        dqn.agent_config("qr-dqn", value="best")
+        dqn.DQNConfig(value="best").validate()
+    with pytest.raises(ValueError, match="agent 'qr-dqn' has value='mean'"):
+        dqn.agent_config("qr-dqn", value="q1")
+    assert dqn.DQNConfig(value="cvar:0.25").validate().value == "cvar:0.25"
     with pytest.raises(ValueError, match="num_envs"):
         dqn.agent_config("qr-dqn", num_envs=0)
+    with pytest.raises(ValueError, match="agent 'dqn' has n_quantiles=1"):
+        dqn.agent_config("dqn", n_quantiles=32)
 
 
 def test_monotone_quantile_head():
