@@ -61,7 +61,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", nargs="+", default=["dqn", "qr-dqn", "cqr-dqn-pi"])
     parser.add_argument("--slips", nargs="+", type=float, default=[0.1, 0.01])
-    parser.add_argument("--chunks", type=int, default=40, help="chunks of 250 vector steps of 16 envs")
+    parser.add_argument("--chunks", type=int, default=60, help="chunks of 250 vector steps of 16 envs")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)

@@ -1,15 +1,17 @@
 """Networks: an encoder of the observation and heads for the agents (flax.linen).
 
-Quantile heads are monotone by construction: the first output is q_1 and each next quantile adds
-a softplus step, so q_1 <= q_2 <= ... <= q_N always and q_1 really is the lowest quantile
-("quantile crossing" cannot happen). Cheaper than sorting, and the gradient needs no permutation.
+Quantile heads sort their outputs along the quantile axis, so quantile i is the i-th lowest and
+q_1 really is the minimum ("quantile crossing" cannot happen in the output; the gradient flows
+through the sort's permutation). A head monotone by construction (q_1 plus cumulative softplus
+steps) was tried first and dropped: every quantile then depends on q_1's output, which follows the
+bulk of the distribution, and on the cliff walk CQR-DQN's lowest quantile never reached the risk
+of a fall (benchmarks.cliffwalk); with sorting each quantile has its own output.
 """
 from __future__ import annotations
 
 from typing import Sequence
 
 import flax.linen as nn
-import jax
 import jax.numpy as jnp
 
 
@@ -41,10 +43,4 @@ class DiscreteQuantileNetwork(nn.Module):
         x = Encoder(self.features)(obs)
         z = nn.Dense(self.n_actions * self.n_quantiles)(x)
         z = z.reshape(z.shape[:-1] + (self.n_actions, self.n_quantiles))
-        return monotone_quantiles(z)
-
-
-def monotone_quantiles(raw):
-    """Ascending quantiles (..., N) from raw outputs (..., N): q_1 = raw_1, then softplus steps."""
-    steps = jax.nn.softplus(raw[..., 1:])
-    return jnp.concatenate([raw[..., :1], raw[..., :1] + jnp.cumsum(steps, axis=-1)], axis=-1)
+        return jnp.sort(z, axis=-1)

@@ -1,10 +1,9 @@
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from jaxocc import cliffwalk, dqn
-from jaxocc.networks import monotone_quantiles
+from jaxocc.networks import DiscreteQuantileNetwork
 
 CLIFF = cliffwalk.CliffWalk()
 # The cliff-walk settings the DQN family is tested with (4 x 8 grid, tabular one-hot input).
@@ -12,7 +11,7 @@ SETTINGS = dict(gamma=0.99, lr=1e-3, num_envs=16, batch_size=64, buffer_size=50_
                 updates_per_step=1, target_period=200, eps_decay_steps=50_000, eps_end=0.1, features=64)
 
 
-def train(name, slip, chunks=40, seed=0, **overrides):
+def train(name, slip, chunks=60, seed=0, **overrides):
     params = cliffwalk.CliffParams(slip=slip)
     quantiles = {} if name == "dqn" else {"n_quantiles": 64}
     cfg = dqn.agent_config(name, **{**SETTINGS, **quantiles, **overrides})
@@ -44,10 +43,12 @@ def test_registry_and_bad_config():
         dqn.agent_config("dqn", n_quantiles=32)
 
 
-def test_monotone_quantile_head():
-    z = monotone_quantiles(jnp.array([[3.0, -5.0, 0.0, 2.0]]))
-    assert (np.diff(np.asarray(z), axis=-1) > 0).all()
-    assert float(z[0, 0]) == 3.0  # q_1 is the first output, and the lowest
+def test_quantile_head_is_ascending():
+    net = DiscreteQuantileNetwork(n_actions=3, n_quantiles=16, features=8)
+    obs = jax.random.normal(jax.random.PRNGKey(0), (5, 12))
+    z = net.apply(net.init(jax.random.PRNGKey(1), obs), obs)
+    assert z.shape == (5, 3, 16)
+    assert (np.diff(np.asarray(z), axis=-1) >= 0).all()  # q_1 is the lowest
 
 
 def test_training_is_deterministic_for_a_seed():
@@ -71,3 +72,16 @@ def test_mean_valued_agents_take_the_paper_paths_and_learn_the_optimal_values(na
     optimal = cliffwalk.optimal_values(params, gamma=SETTINGS["gamma"])[params.rows - 1, 0]
     assert abs(learned.max() - optimal.max()) < 1.5
     assert int(np.argmax(learned)) == int(np.argmax(optimal)) == cliffwalk.UP
+
+
+@pytest.mark.slow
+def test_cqr_dqn_keeps_a_row_of_margin_where_the_mean_goes_along_the_cliff():
+    """At p = 0.01 maximising the mean takes path 1 (above); valuing by q_1 takes path 2, and
+    q_1 at S lies below the mean-optimal value (it sees the risk of a fall)."""
+    agent, ts, params = train("cqr-dqn-pi", 0.01)
+    path = CLIFF.greedy_path(lambda o: agent.greedy(ts.params, o), params)
+    assert cliffwalk.path_kind(path, params) == 2
+    start = CLIFF.obs(CLIFF.initial_state(None, params), params)
+    q1 = np.asarray(agent.values(ts.params, start))
+    optimal = cliffwalk.optimal_values(params, gamma=SETTINGS["gamma"])[params.rows - 1, 0]
+    assert q1.max() < optimal.max() - 1.0
