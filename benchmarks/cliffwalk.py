@@ -16,27 +16,38 @@ import pathlib
 import time
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results")
-# The settings tests/test_dqn.py checks the mean-valued agents with.
+# The cliff-walk settings (tests/test_dqn.py trains with them too, through `train`).
 SETTINGS = dict(gamma=0.99, lr=1e-3, num_envs=16, batch_size=64, buffer_size=50_000, learning_starts=1_000,
                 updates_per_step=1, target_period=200, eps_decay_steps=50_000, eps_end=0.1, features=64)
 N_QUANTILES = 64  # for the distributional agents
 
 
-def run(name: str, slip: float, chunks: int, seed: int) -> dict:
+def train(name: str, slip: float, chunks: int = 60, seed: int = 0, **overrides):
+    """Train agent `name` on the cliff walk with slip `slip`: (agent, train state, env params).
+    `overrides` replace SETTINGS fields."""
     import jax
-    import numpy as np
 
     from jaxocc import cliffwalk, dqn
 
-    env = cliffwalk.CliffWalk()
     params = cliffwalk.CliffParams(slip=slip)
     quantiles = {} if dqn.AGENTS[name].get("n_quantiles") == 1 else {"n_quantiles": N_QUANTILES}
-    agent = dqn.DQN(env, params, dqn.agent_config(name, **SETTINGS, **quantiles), n_actions=4)
+    cfg = dqn.agent_config(name, **{**SETTINGS, **quantiles, **overrides})
+    agent = dqn.DQN(cliffwalk.CliffWalk(), params, cfg, n_actions=4)
     ts = agent.init(jax.random.PRNGKey(seed))
     chunk = jax.jit(agent.train_chunk, static_argnums=1)
-    start = time.perf_counter()
     for _ in range(chunks):
         ts, _ = chunk(ts, 250)
+    return agent, ts, params
+
+
+def run(name: str, slip: float, chunks: int, seed: int) -> dict:
+    import numpy as np
+
+    from jaxocc import cliffwalk
+
+    env = cliffwalk.CliffWalk()
+    start = time.perf_counter()
+    agent, ts, params = train(name, slip, chunks, seed)
     seconds = time.perf_counter() - start
     path = env.greedy_path(lambda o: agent.greedy(ts.params, o), params)
     s0 = env.obs(env.initial_state(None, params), params)

@@ -2,25 +2,11 @@ import jax
 import numpy as np
 import pytest
 
+from benchmarks.cliffwalk import SETTINGS, train
 from jaxocc import cliffwalk, dqn
 from jaxocc.networks import DiscreteQuantileNetwork
 
 CLIFF = cliffwalk.CliffWalk()
-# The cliff-walk settings the DQN family is tested with (4 x 8 grid, tabular one-hot input).
-SETTINGS = dict(gamma=0.99, lr=1e-3, num_envs=16, batch_size=64, buffer_size=50_000, learning_starts=1_000,
-                updates_per_step=1, target_period=200, eps_decay_steps=50_000, eps_end=0.1, features=64)
-
-
-def train(name, slip, chunks=60, seed=0, **overrides):
-    params = cliffwalk.CliffParams(slip=slip)
-    quantiles = {} if name == "dqn" else {"n_quantiles": 64}
-    cfg = dqn.agent_config(name, **{**SETTINGS, **quantiles, **overrides})
-    agent = dqn.DQN(CLIFF, params, cfg, n_actions=4)
-    ts = agent.init(jax.random.PRNGKey(seed))
-    chunk = jax.jit(agent.train_chunk, static_argnums=1)
-    for _ in range(chunks):
-        ts, metrics = chunk(ts, 250)
-    return agent, ts, params
 
 
 def test_registry_and_bad_config():
