@@ -27,17 +27,19 @@ def train(name: str, slip: float, chunks: int = 60, seed: int = 0, **overrides):
     `overrides` replace SETTINGS fields."""
     import jax
 
-    from jaxocc import cliffwalk, dqn
+    from jaxocc import agents, cliffwalk
+    from jaxocc.loop import Loop, LoopConfig, split_settings
 
-    params = cliffwalk.CliffParams(slip=slip)
-    quantiles = {} if dqn.AGENTS[name].get("n_quantiles") == 1 else {"n_quantiles": N_QUANTILES}
-    cfg = dqn.agent_config(name, **{**SETTINGS, **quantiles, **overrides})
-    agent = dqn.DQN(cliffwalk.CliffWalk(), params, cfg, n_actions=4)
-    ts = agent.init(jax.random.PRNGKey(seed))
-    chunk = jax.jit(agent.train_chunk, static_argnums=1)
+    env, params = cliffwalk.CliffWalk(), cliffwalk.CliffParams(slip=slip)
+    quantiles = {} if agents.AGENTS[name][1].get("n_quantiles") == 1 else {"n_quantiles": N_QUANTILES}
+    loop_fields, agent_fields = split_settings({**SETTINGS, **quantiles, **overrides})
+    agent = agents.make(name, env, params, **agent_fields)
+    loop = Loop(env, params, agent, LoopConfig(**loop_fields))
+    ts = loop.init(jax.random.PRNGKey(seed))
+    chunk = jax.jit(loop.train_chunk, static_argnums=1)
     for _ in range(chunks):
         ts, _ = chunk(ts, 250)
-    return agent, ts, params
+    return agent, ts.agent, params
 
 
 def run(name: str, slip: float, chunks: int, seed: int) -> dict:
@@ -70,7 +72,7 @@ def run(name: str, slip: float, chunks: int, seed: int) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--agents", nargs="+", default=["dqn", "qr-dqn", "cqr-dqn-pi"])
+    parser.add_argument("--agents", nargs="+", default=["dqn", "qr-dqn", "cqr-dqn-pi", "cqr-dqn-tau"])
     parser.add_argument("--slips", nargs="+", type=float, default=[0.1, 0.01])
     parser.add_argument("--chunks", type=int, default=60, help="chunks of 250 vector steps of 16 envs")
     parser.add_argument("--seed", type=int, default=0)
@@ -78,10 +80,11 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.chunks <= 0 or any(not 0.0 <= p <= 1.0 for p in args.slips):
         parser.error("--chunks must be > 0 and slips in [0, 1]")
-    from jaxocc import dqn
+    from jaxocc import agents
 
     for name in args.agents:
-        dqn.agent_config(name)  # a clear error for an unknown name, before any training
+        if agents.family(name) != "dqn":
+            parser.error(f"the cliff walk is discrete: use DQN-family agents, not {name!r}")  # a clear error for an unknown name, before any training
     results = []
     print(f"{'p':>5s} {'agent':12s} {'path':>4s} {'rows':>6s}  values at S (up, down, left, right) | optimal mean")
     for slip in args.slips:

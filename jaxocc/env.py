@@ -294,6 +294,11 @@ class Env:
     def observation_shape(self, params: EnvParams) -> Tuple[int, int, int]:
         return (params.grid.size, params.grid.size, 4)
 
+    def action_bounds(self, params: EnvParams) -> Tuple[Tuple[float, float], Tuple[float, float]]:
+        """((v_f min, l_f min), (v_f max, l_f max)): the box actions are clipped into."""
+        dyn = params.dynamics
+        return (dyn.v_f_range[0], dyn.l_f_range[0]), (dyn.v_f_range[1], dyn.l_f_range[1])
+
 
 def make(scene: str, checked: bool | None = None) -> Env:
     """The environment of scene `scene` ("pedestrian_crossing" or "curved_road").

@@ -134,3 +134,10 @@ def sac_temperature_loss(log_alpha, log_pi, target_entropy):
 def soft_next_value(next_z, alpha, next_log_pi):
     """The SAC bootstrap Z(s', a') - alpha log pi(a'|s'), per quantile: (batch, N)."""
     return next_z - (alpha * next_log_pi)[..., None]
+
+
+def lower_critic(z, spec: str):
+    """Of twin critics' quantiles z (2, batch, N), per sample the one with the lower value `spec`
+    (the twin-critic minimum of SAC, applied to whole distributions as in QR-SAC): (batch, N)."""
+    v = distribution_value(z, spec)  # (2, batch)
+    return jnp.where((v[0] <= v[1])[:, None], z[0], z[1])

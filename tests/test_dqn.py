@@ -3,30 +3,36 @@ import numpy as np
 import pytest
 
 from benchmarks.cliffwalk import SETTINGS, train
-from jaxocc import cliffwalk, dqn
+from jaxocc import agents, cliffwalk, dqn, sac
+from jaxocc.loop import LoopConfig
 from jaxocc.networks import DiscreteQuantileNetwork
 
 CLIFF = cliffwalk.CliffWalk()
 
 
 def test_registry_and_bad_config():
-    assert set(dqn.AGENTS) == {"dqn", "qr-dqn", "cqr-dqn-pi", "cqr-dqn-tau"}
-    assert dqn.agent_config("dqn").n_quantiles == 1
-    cfg = dqn.agent_config("cqr-dqn-tau")
-    assert (cfg.value, cfg.target) == ("q1", "tau")
-    with pytest.raises(ValueError, match="unknown agent 'dqn2'.*cqr-dqn-pi"):
-        dqn.agent_config("dqn2")
+    assert set(agents.AGENTS) == {"sac", "qr-sac", "cqr-sac-pi", "cqr-sac-tau",
+                                  "dqn", "qr-dqn", "cqr-dqn-pi", "cqr-dqn-tau"}
+    assert agents.config("dqn").n_quantiles == 1 and agents.config("sac").n_quantiles == 1
+    cfg = agents.config("cqr-dqn-tau")
+    assert isinstance(cfg, dqn.DQNConfig) and (cfg.value, cfg.target) == ("q1", "tau")
+    cfg = agents.config("cqr-sac-pi")
+    assert isinstance(cfg, sac.SACConfig) and (cfg.value, cfg.target) == ("q1", "pi")
+    with pytest.raises(ValueError, match="unknown agent 'dqn2'.*cqr-sac-tau.*cqr-dqn-pi"):
+        agents.config("dqn2")
     with pytest.raises(ValueError, match="larger than the buffer"):
-        dqn.agent_config("qr-dqn", batch_size=512, buffer_size=100)
+        LoopConfig(batch_size=512, buffer_size=100).validate()
     with pytest.raises(ValueError, match="valid values"):
         dqn.DQNConfig(value="best").validate()
     with pytest.raises(ValueError, match="agent 'qr-dqn' has value='mean'"):
-        dqn.agent_config("qr-dqn", value="q1")
+        agents.config("qr-dqn", value="q1")
     assert dqn.DQNConfig(value="cvar:0.25").validate().value == "cvar:0.25"
     with pytest.raises(ValueError, match="num_envs"):
-        dqn.agent_config("qr-dqn", num_envs=0)
+        LoopConfig(num_envs=0).validate()
     with pytest.raises(ValueError, match="agent 'dqn' has n_quantiles=1"):
-        dqn.agent_config("dqn", n_quantiles=32)
+        agents.config("dqn", n_quantiles=32)
+    with pytest.raises(ValueError, match="polyak: not dqn-family settings"):
+        agents.config("qr-dqn", polyak=0.1)
 
 
 def test_quantile_head_is_ascending():

@@ -1,0 +1,79 @@
+"""The paper's eight agents by name, and how each is built for an environment.
+
+    agent = jaxocc.agents.make("cqr-sac-pi", env, env_params, n_quantiles=16)
+
+A name fixes the family and the fields that define the agent (value, target, and n_quantiles = 1
+for plain DQN / SAC); other config fields may be overridden. The DQN family acts on the discrete
+trajectory grid `driving_actions` (or an env's own `n_actions`, like the cliff walk).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from jaxocc.dqn import DQN, DQNConfig
+from jaxocc.sac import SAC, SACConfig
+
+FAMILIES = {"dqn": DQNConfig, "sac": SACConfig}
+
+AGENTS = {
+    "sac": ("sac", dict(n_quantiles=1, value="mean", target="pi")),
+    "qr-sac": ("sac", dict(value="mean", target="pi")),
+    "cqr-sac-pi": ("sac", dict(value="q1", target="pi")),
+    "cqr-sac-tau": ("sac", dict(value="q1", target="tau")),
+    "dqn": ("dqn", dict(n_quantiles=1, value="mean", target="pi")),
+    "qr-dqn": ("dqn", dict(value="mean", target="pi")),
+    "cqr-dqn-pi": ("dqn", dict(value="q1", target="pi")),
+    "cqr-dqn-tau": ("dqn", dict(value="q1", target="tau")),
+}
+
+# The DQN family's trajectory grid: final speeds as fractions of the speed limit (a negative one
+# brakes at the limit), times final lateral offsets (m, left positive): 6 x 3 = 18 actions.
+SPEED_FRACTIONS = (-0.4, 0.0, 0.3, 0.6, 0.8, 1.0)
+LATERAL_OFFSETS = (-1.0, 0.0, 1.0)
+
+
+def family(name: str) -> str:
+    """"dqn" or "sac" for agent `name`; raises ValueError listing the valid names."""
+    if name not in AGENTS:
+        raise ValueError(f"unknown agent {name!r}; valid agents: {', '.join(AGENTS)}")
+    return AGENTS[name][0]
+
+
+def config(name: str, **overrides):
+    """The config (DQNConfig or SACConfig) of agent `name`, with other fields overridden.
+
+    Raises ValueError on an unknown name, an unknown field, or an override of a field that
+    defines the agent."""
+    fam = family(name)
+    cls = FAMILIES[fam]
+    fields = cls.__dataclass_fields__
+    unknown = sorted(set(overrides) - set(fields))
+    if unknown:
+        raise ValueError(f"{', '.join(unknown)}: not {fam}-family settings; valid: {', '.join(fields)}")
+    for field, value in AGENTS[name][1].items():
+        if field in overrides and overrides[field] != value:
+            raise ValueError(f"agent {name!r} has {field}={value!r}; got {overrides[field]!r}")
+    return cls(**{**overrides, **AGENTS[name][1]}).validate()
+
+
+def driving_actions(env_params) -> np.ndarray:
+    """The discrete trajectory grid (18, 2) of (v_f m/s, l_f m) for a driving scene's params."""
+    v_lim = float(env_params.layout.speed_limit)
+    return np.array([(f * v_lim, l) for f in SPEED_FRACTIONS for l in LATERAL_OFFSETS], np.float32)
+
+
+def build(name: str, cfg, env, env_params):
+    """The agent `name` with config `cfg` for `env`: a DQN over the env's discrete actions (its
+    `n_actions`, else the driving grid) or a SAC over the env's `action_bounds`."""
+    if family(name) == "dqn":
+        n = getattr(env, "n_actions", None)
+        if n is not None:
+            return DQN(cfg, n)
+        table = driving_actions(env_params)
+        return DQN(cfg, len(table), table)
+    return SAC(cfg, *env.action_bounds(env_params))
+
+
+def make(name: str, env, env_params, **overrides):
+    """build(name, config(name, **overrides), env, env_params)."""
+    return build(name, config(name, **overrides), env, env_params)

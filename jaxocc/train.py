@@ -1,0 +1,340 @@
+"""Train one of the paper's agents on a scene, seeds vmapped, resumable.
+
+    python -m jaxocc.train --agent cqr-sac-pi --scenario pedestrian_crossing --steps 500000 \\
+        --seeds 8 --out runs/NAME [--resume] [--set lr=1e-4 --set updates_per_step=2]
+
+`--steps` env steps per seed, with the curriculum (difficulty 1 + steps // 50k, up to 5). Seeds
+run as one compiled program (`jax.vmap`), sharded over `jax.devices()` when they divide evenly.
+The Python loop between compiled chunks only logs and checkpoints. OUT receives:
+
+- run.json: the run's config and the command;
+- metrics.jsonl: one line per seed per chunk (env steps, episodes, mean return, collision rate,
+  mean speed, difficulty, mean loss, env-steps/s);
+- checkpoint.msgpack: everything to continue (config, params, optimiser states, replay buffer,
+  RNG keys, step count), every --checkpoint-every env steps, written atomically;
+- policy-seed{i}.msgpack: the final deterministic policies (`jaxocc.policies.load`).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import pathlib
+import sys
+import time
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import serialization
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from jaxocc import agents, policies
+from jaxocc.env import make
+from jaxocc.loop import Loop, LoopConfig, split_settings
+from jaxocc.scenes import SCENES
+
+CHECKPOINT_FORMAT = "jaxocc-checkpoint"
+CHECKPOINT_VERSION = 1
+
+# Collection defaults for the driving scenes (see the README's training section for why).
+DRIVING_LOOP = dict(num_envs=16, batch_size=64, buffer_size=50_000, learning_starts=2_000,
+                    updates_per_step=1, obs_quantum=1.0 / 200.0, curriculum_period=50_000)
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be resumed: corrupt, truncated, or of another config."""
+
+
+class TrainingError(RuntimeError):
+    """Training cannot go on (a non-finite loss)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """One training run: `steps` env steps per seed for `seeds` seeds of agent `agent`."""
+
+    agent: str
+    scenario: str = "pedestrian_crossing"
+    steps: int = 500_000
+    seeds: int = 1
+    seed: int = 0
+    chunk: int = 250  # vector steps per compiled chunk
+    checkpoint_every: int = 50_000  # env steps per seed
+    settings: tuple = ()  # (name, value) overrides of LoopConfig and agent config fields
+
+    def validate(self) -> "RunConfig":
+        agents.family(self.agent)
+        if self.scenario not in SCENES:
+            raise ValueError(f"unknown scenario {self.scenario!r}; valid scenarios: {', '.join(SCENES)}")
+        for name in ("steps", "seeds", "chunk", "checkpoint_every"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        return self
+
+    def to_json(self) -> dict:
+        return dict(dataclasses.asdict(self), settings=dict(self.settings))
+
+
+class Run:
+    """The compiled pieces of a run: env, agent, loop, init and the chunk function."""
+
+    def __init__(self, cfg: RunConfig):
+        self.cfg = cfg.validate()
+        self.env = make(cfg.scenario)
+        self.env_params = self.env.make_params(difficulty=1)
+        loop_fields, agent_fields = split_settings(dict(cfg.settings))
+        self.agent = agents.make(cfg.agent, self.env, self.env_params, **agent_fields)
+        self.loop = Loop(self.env, self.env_params, self.agent, LoopConfig(**{**DRIVING_LOOP, **loop_fields}))
+        self.obs_shape = self.env.observation_shape(self.env_params)
+        self.steps_per_chunk = cfg.chunk * self.loop.cfg.num_envs
+        self.n_chunks = math.ceil(cfg.steps / self.steps_per_chunk)
+        self.checkpoint_chunks = max(1, cfg.checkpoint_every // self.steps_per_chunk)
+        devices = jax.devices()
+        self.sharding = None
+        if len(devices) > 1 and cfg.seeds % len(devices) == 0:
+            self.sharding = NamedSharding(Mesh(np.array(devices), ("seed",)), PartitionSpec("seed"))
+        self._init = jax.jit(jax.vmap(self.loop.init))
+        # The train state is donated: without it, XLA copies the whole replay buffer every chunk.
+        self._chunk = jax.jit(jax.vmap(self.loop.train_chunk, in_axes=(0, None)), static_argnums=1,
+                              donate_argnums=0)
+
+    def keys(self):
+        return jax.random.split(jax.random.PRNGKey(self.cfg.seed), self.cfg.seeds)
+
+    def place(self, ts):
+        return ts if self.sharding is None else jax.device_put(ts, self.sharding)
+
+    def init(self):
+        return self.place(self._init(self.keys()))
+
+    def template(self):
+        return jax.eval_shape(self._init, self.keys())
+
+    def train_chunk(self, ts):
+        return self._chunk(ts, self.cfg.chunk)
+
+
+# ------------------------------------------------------------------------- checkpoints
+def save_checkpoint(path: pathlib.Path, cfg: RunConfig, ts, chunks_done: int) -> None:
+    """Write the whole train state of all seeds to `path`, atomically (tmp file, then rename)."""
+    leaves = [np.asarray(x) for x in jax.device_get(jax.tree.leaves(ts))]
+    payload = {
+        "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
+        "config": json.dumps(cfg.to_json(), sort_keys=True), "chunks_done": chunks_done,
+        "leaves": {str(i): x for i, x in enumerate(leaves)},
+    }
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_bytes(serialization.msgpack_serialize(payload))
+    os.replace(tmp, path)
+
+
+def _config_difference(saved: dict, current: dict) -> str:
+    saved = {**saved, **saved.pop("settings", {})}  # name the setting that differs
+    current = {**current, **current.pop("settings", {})}
+    diffs = [f"{k}: checkpoint {saved.get(k)!r}, now {current.get(k)!r}"
+             for k in sorted(set(saved) | set(current)) if saved.get(k) != current.get(k)]
+    return "; ".join(diffs)
+
+
+def load_checkpoint(path: pathlib.Path, run: Run):
+    """(train state, chunks done) from `path`; raises CheckpointError with the reason."""
+    try:
+        payload = serialization.msgpack_restore(path.read_bytes())
+        saved = json.loads(payload["config"])
+        leaves = payload["leaves"]
+    except Exception as e:
+        raise CheckpointError(
+            f"checkpoint {path} is truncated or corrupt ({type(e).__name__}: {e}); "
+            "delete it to start over, or restore a good copy"
+        ) from e
+    if payload.get("format") != CHECKPOINT_FORMAT or payload.get("version") != CHECKPOINT_VERSION:
+        raise CheckpointError(f"{path} is not a {CHECKPOINT_FORMAT} v{CHECKPOINT_VERSION} file")
+    current = run.cfg.to_json()
+    # A resumed run may ask for more steps than the checkpointed one; everything else must match.
+    saved_cmp, current_cmp = dict(saved, steps=None), dict(current, steps=None)
+    if saved_cmp != current_cmp:
+        raise CheckpointError(
+            f"--resume into a different config: {_config_difference(saved_cmp, current_cmp)}. "
+            "Resume with the checkpoint's settings, or train into another --out"
+        )
+    template = run.template()
+    flat, treedef = jax.tree.flatten(template)
+    if len(leaves) != len(flat):
+        raise CheckpointError(f"{path} holds {len(leaves)} arrays where this run has {len(flat)}")
+    restored = []
+    for i, want in enumerate(flat):
+        got = leaves[str(i)]
+        if tuple(got.shape) != tuple(want.shape) or got.dtype != want.dtype:
+            raise CheckpointError(f"{path}: array {i} is {got.dtype}{list(got.shape)}, "
+                                  f"this run needs {want.dtype}{list(want.shape)}")
+        restored.append(jnp.asarray(got))
+    return run.place(jax.tree.unflatten(treedef, restored)), int(payload["chunks_done"])
+
+
+# ------------------------------------------------------------------------- metrics
+def chunk_records(run: Run, metrics, env_steps: int, seconds: float) -> list[dict]:
+    """One JSON record per seed from a chunk's metrics (leading seed axis)."""
+    m = jax.device_get(metrics)
+    steps = run.steps_per_chunk
+    updates = run.cfg.chunk * run.loop.cfg.updates_per_step
+    out = []
+    for i in range(run.cfg.seeds):
+        eps = int(m["episodes"][i])
+        loss = float(m["loss_sum"][i]) / updates
+        out.append({
+            "env_steps": env_steps, "seed": i, "episodes": eps,
+            "mean_return": float(m["return_sum"][i]) / eps if eps else None,
+            "collision_rate": float(m["collisions"][i]) / eps if eps else None,
+            "mean_speed": float(m["speed_sum"][i]) / steps,
+            "difficulty": int(m["difficulty"][i]),
+            "loss": loss if math.isfinite(loss) else None,
+            "loss_finite": bool(m["loss_finite"][i]),
+            "env_steps_per_s": run.cfg.seeds * steps / seconds,
+        })
+    return out
+
+
+def _keep_metrics_until(path: pathlib.Path, env_steps: int) -> None:
+    """Drop metric lines after the checkpoint being resumed (they will be produced again)."""
+    if not path.exists():
+        return
+    kept = [line for line in path.read_text().splitlines()
+            if line.strip() and json.loads(line)["env_steps"] <= env_steps]
+    path.write_text("".join(line + "\n" for line in kept))
+
+
+class _Progress:
+    """A rich progress bar with env-steps/s, mean return, collision rate and difficulty."""
+
+    def __init__(self, enabled: bool, total: int, done: int):
+        self.bar = None
+        if enabled:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("env steps"), BarColumn(), MofNCompleteColumn(),
+                                TimeRemainingColumn(), TextColumn("{task.fields[info]}"))
+            self.task = self.bar.add_task("train", total=total, completed=done, info="compiling")
+            self.bar.start()
+
+    def update(self, done: int, records: list[dict]):
+        if self.bar is None:
+            return
+        rets = [r["mean_return"] for r in records if r["mean_return"] is not None]
+        colls = [r["collision_rate"] for r in records if r["collision_rate"] is not None]
+        info = (f"{records[0]['env_steps_per_s']:,.0f} steps/s | return "
+                f"{np.mean(rets) if rets else float('nan'):.1f} | collisions "
+                f"{100 * np.mean(colls) if colls else float('nan'):.1f}% | difficulty {records[0]['difficulty']}")
+        self.bar.update(self.task, completed=done, info=info)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.stop()
+
+
+# ------------------------------------------------------------------------- the run
+def train(cfg: RunConfig, out, resume: bool = False, progress: bool = True, command: str = "",
+          stop_after_chunks: int | None = None):
+    """Run (or resume) training into directory `out`; returns the final train state.
+
+    stop_after_chunks stops early after that many chunks of this call, as a kill would (for tests).
+    """
+    out = pathlib.Path(out)
+    run = Run(cfg)
+    ckpt = out / "checkpoint.msgpack"
+    metrics_path = out / "metrics.jsonl"
+    if resume:
+        if not ckpt.exists():
+            raise CheckpointError(f"--resume: no checkpoint at {ckpt}")
+        ts, done = load_checkpoint(ckpt, run)
+        _keep_metrics_until(metrics_path, done * run.steps_per_chunk)
+    else:
+        if ckpt.exists() or metrics_path.exists():
+            raise FileExistsError(f"{out} already holds a run; pass --resume to continue it, or choose another --out")
+        out.mkdir(parents=True, exist_ok=True)
+        ts, done = run.init(), 0
+        (out / "run.json").write_text(json.dumps({"config": cfg.to_json(), "command": command}, indent=2))
+    bar = _Progress(progress, run.n_chunks * run.steps_per_chunk, done * run.steps_per_chunk)
+    calls = 0
+    try:
+        while done < run.n_chunks:
+            start = time.perf_counter()
+            new_ts, metrics = run.train_chunk(ts)
+            jax.block_until_ready(metrics)
+            records = chunk_records(run, metrics, (done + 1) * run.steps_per_chunk, time.perf_counter() - start)
+            with metrics_path.open("a") as f:
+                f.writelines(json.dumps(r) + "\n" for r in records)
+            bad = [r["seed"] for r in records if not r["loss_finite"]]
+            if bad:
+                last = (ckpt, done * run.steps_per_chunk) if ckpt.exists() else ("none", 0)
+                raise TrainingError(
+                    f"the loss became NaN or inf in the chunk ending at env step {records[0]['env_steps']} "
+                    f"(seeds {bad}); stopped. The last good checkpoint ({last[0]}) is kept. "
+                    "Lower the learning rate (--set lr=...) or check the rewards."
+                )
+            ts, done, calls = new_ts, done + 1, calls + 1
+            bar.update(done * run.steps_per_chunk, records)
+            if done % run.checkpoint_chunks == 0 or done == run.n_chunks:
+                save_checkpoint(ckpt, cfg, ts, done)
+            if stop_after_chunks is not None and calls >= stop_after_chunks:
+                return ts
+    finally:
+        bar.close()
+    for i in range(cfg.seeds):
+        params = jax.tree.map(lambda x: x[i], run.agent.policy_params(ts.agent))
+        policies.export(out / f"policy-seed{i}.msgpack", cfg.agent, run.agent, params, cfg.scenario,
+                        run.obs_shape, meta={"env_steps": done * run.steps_per_chunk, "seed": cfg.seed,
+                                             "seed_index": i, "command": command})
+    return ts
+
+
+def parse_settings(items) -> tuple:
+    """KEY=VALUE strings -> ((key, typed value), ...), typed by the field's default."""
+    fields = {**LoopConfig.__dataclass_fields__}
+    for cls in agents.FAMILIES.values():
+        fields.update(cls.__dataclass_fields__)
+    out = []
+    for item in items or []:
+        key, sep, raw = item.partition("=")
+        if not sep or key not in fields:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE with KEY one of {', '.join(sorted(fields))}")
+        default: Any = fields[key].default
+        try:
+            value = type(default)(raw) if not isinstance(default, bool) else raw.lower() in ("1", "true", "yes")
+        except ValueError:
+            raise ValueError(f"--set {item!r}: {key} takes a {type(default).__name__}") from None
+        out.append((key, value))
+    return tuple(sorted(out))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description="Train a jaxocc agent (see the module doc).")
+    parser.add_argument("--agent", required=True, help=f"one of: {', '.join(agents.AGENTS)}")
+    parser.add_argument("--scenario", default="pedestrian_crossing", help=f"one of: {', '.join(SCENES)}")
+    parser.add_argument("--steps", type=int, default=500_000, help="env steps per seed")
+    parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=pathlib.Path, default=None, help="default runs/AGENT-SCENARIO")
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.msgpack")
+    parser.add_argument("--chunk", type=int, default=250, help="vector steps per compiled chunk")
+    parser.add_argument("--checkpoint-every", type=int, default=50_000, help="env steps per seed")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        cfg = RunConfig(agent=args.agent, scenario=args.scenario, steps=args.steps, seeds=args.seeds,
+                        seed=args.seed, chunk=args.chunk, checkpoint_every=args.checkpoint_every,
+                        settings=parse_settings(args.set)).validate()
+        out = args.out or pathlib.Path("runs") / f"{args.agent}-{args.scenario}"
+        train(cfg, out, resume=args.resume, progress=not args.no_progress,
+              command=" ".join(["python -m jaxocc.train"] + (sys.argv[1:] if argv is None else list(argv))))
+    except (ValueError, FileExistsError, TrainingError) as e:
+        parser.exit(2, f"error: {e}\n")
+    print(f"trained {cfg.agent} on {cfg.scenario}: {out}")
+
+
+if __name__ == "__main__":
+    main()

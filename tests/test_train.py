@@ -1,0 +1,160 @@
+"""The training CLI: checkpoints, kill-and-resume, exported policies, sharding, bad input."""
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxocc import policies, train
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+# Small settings: 4 envs x 10 vector steps per chunk, 4 chunks, updates from env step 40.
+SMALL = (("buffer_size", 400), ("features", 32), ("learning_starts", 40), ("n_quantiles", 4), ("num_envs", 4))
+
+
+def small(agent="qr-dqn", **kw):
+    settings = SMALL if agent != "sac" and agent != "dqn" else tuple(s for s in SMALL if s[0] != "n_quantiles")
+    fields = dict(agent=agent, steps=160, chunk=10, checkpoint_every=40, settings=settings)
+    return train.RunConfig(**{**fields, **kw}).validate()
+
+
+def leaves(tree):
+    return [np.asarray(x) for x in jax.tree.leaves(tree)]
+
+
+def assert_trees_equal(a, b):
+    for x, y in zip(leaves(a), leaves(b), strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("agent", ["cqr-dqn-pi", "cqr-sac-tau"])
+def test_kill_and_resume_ends_with_exactly_the_params_of_an_uninterrupted_run(tmp_path, agent):
+    cfg = small(agent)
+    whole = train.train(cfg, tmp_path / "whole", progress=False)
+    train.train(cfg, tmp_path / "killed", progress=False, stop_after_chunks=2)  # "killed" after 2 chunks
+    lines = (tmp_path / "killed" / "metrics.jsonl").read_text().splitlines()
+    assert len(lines) == 2 and not (tmp_path / "killed" / "policy-seed0.msgpack").exists()
+    resumed = train.train(cfg, tmp_path / "killed", resume=True, progress=False)
+    assert_trees_equal(whole, resumed)
+    # the metrics log is whole too: one line per chunk, none lost or repeated
+    steps = [json.loads(l)["env_steps"] for l in (tmp_path / "killed" / "metrics.jsonl").read_text().splitlines()]
+    assert steps == [40, 80, 120, 160]
+    # the exported policy acts like the trained agent
+    policy = policies.load(tmp_path / "killed" / "policy-seed0.msgpack")
+    run = train.Run(cfg)
+    obs = jax.random.uniform(jax.random.PRNGKey(0), (3,) + run.obs_shape)
+    params = jax.tree.map(lambda x: x[0], run.agent.policy_params(resumed.agent))
+    np.testing.assert_allclose(np.asarray(policy.act(obs)), np.asarray(run.agent.act(params, obs)), atol=1e-6)
+    assert policy.act(obs).shape == (3, 2) and policy.agent == agent and policy.scenario == "pedestrian_crossing"
+    with pytest.raises(policies.PolicyFileError, match="shape"):
+        policy.check_obs_shape((16, 16, 4))
+
+
+@pytest.mark.slow
+def test_checkpoint_round_trip_and_refusals(tmp_path):
+    cfg = small("qr-dqn", steps=40)
+    out = tmp_path / "run"
+    ts = train.train(cfg, out, progress=False)
+    ckpt = out / "checkpoint.msgpack"
+    restored, chunks = train.load_checkpoint(ckpt, train.Run(cfg))
+    assert chunks == 1
+    assert_trees_equal(ts, restored)
+    # another config
+    other = small("qr-dqn", steps=40, settings=SMALL[:-1] + (("num_envs", 8),))
+    with pytest.raises(train.CheckpointError, match="different config.*num_envs: checkpoint 4, now 8"):
+        train.train(other, out, resume=True, progress=False)
+    with pytest.raises(train.CheckpointError, match="different config.*agent"):
+        train.train(small("cqr-dqn-pi", steps=40), out, resume=True, progress=False)
+    # a run directory is never overwritten
+    with pytest.raises(FileExistsError, match="--resume"):
+        train.train(cfg, out, progress=False)
+    # truncated and corrupt files
+    data = ckpt.read_bytes()
+    ckpt.write_bytes(data[: len(data) // 2])
+    with pytest.raises(train.CheckpointError, match="truncated or corrupt"):
+        train.load_checkpoint(ckpt, train.Run(cfg))
+    ckpt.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(train.CheckpointError, match="truncated or corrupt"):
+        train.load_checkpoint(ckpt, train.Run(cfg))
+    # a broken policy file
+    pol = out / "policy-seed0.msgpack"
+    pol.write_bytes(pol.read_bytes()[:100])
+    with pytest.raises(policies.PolicyFileError, match="truncated or corrupt"):
+        policies.load(pol)
+    with pytest.raises(policies.PolicyFileError, match="no policy file"):
+        policies.load(out / "missing.msgpack")
+
+
+@pytest.mark.slow
+def test_a_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path):
+    cfg = small("qr-dqn", steps=400, settings=SMALL + (("lr", 1e35),))
+    out = tmp_path / "nan"
+    with pytest.raises(train.TrainingError, match=r"NaN or inf in the chunk ending at env step \d+"):
+        train.train(cfg, out, progress=False)
+    ts, chunks = train.load_checkpoint(out / "checkpoint.msgpack", train.Run(cfg))
+    assert chunks >= 1
+    assert all(np.all(np.isfinite(x)) for x in leaves(ts.agent.params))
+
+
+@pytest.mark.slow
+def test_seeds_sharded_over_two_devices_equal_the_unsharded_run(tmp_path):
+    """--seeds 2 over 2 XLA host devices gives the policies of the same run on one device, to float
+    rounding: each device runs a batch of one seed, which XLA compiles differently from two
+    (measured: at most 3e-6 apart after 20 updates)."""
+    args = ["--agent", "qr-dqn", "--steps", "80", "--seeds", "2", "--chunk", "10", "--no-progress"]
+    args += [a for k, v in SMALL for a in ("--set", f"{k}={v}")]
+    script = ("import jax, sys; from jaxocc import train; print('devices', jax.device_count()); "
+              "train.main(sys.argv[1:])")
+    for n in (1, 2):
+        env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={n}", PYTHONPATH=str(ROOT))
+        res = subprocess.run([sys.executable, "-c", script, *args, "--out", str(tmp_path / f"d{n}")],
+                             env=env, capture_output=True, text=True, timeout=600)
+        assert res.returncode == 0, res.stderr
+        assert f"devices {n}" in res.stdout
+    for seed in (0, 1):
+        a = policies.load(tmp_path / "d1" / f"policy-seed{seed}.msgpack").params
+        b = policies.load(tmp_path / "d2" / f"policy-seed{seed}.msgpack").params
+        for x, y in zip(leaves(a), leaves(b), strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-4, atol=2e-5)
+    a0 = leaves(policies.load(tmp_path / "d1" / "policy-seed0.msgpack").params)
+    a1 = leaves(policies.load(tmp_path / "d1" / "policy-seed1.msgpack").params)
+    assert any(not np.array_equal(x, y) for x, y in zip(a0, a1))  # the seeds are independent
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--agent", "ppo"], "unknown agent 'ppo'; valid agents: sac, qr-sac"),
+    (["--agent", "dqn", "--scenario", "highway"], "unknown scenario 'highway'; valid scenarios"),
+    (["--agent", "dqn", "--steps", "0"], "steps must be > 0"),
+    (["--agent", "dqn", "--seeds", "-1"], "seeds must be > 0"),
+    (["--agent", "dqn", "--set", "batch_size=512", "--set", "buffer_size=100"], "larger than the buffer"),
+    (["--agent", "dqn", "--set", "speed=3"], "expected KEY=VALUE with KEY one of"),
+    (["--agent", "dqn", "--set", "lr=fast"], "lr takes a float"),
+    (["--agent", "dqn", "--set", "polyak=0.1"], "polyak: not dqn-family settings"),
+])
+def test_bad_input_gets_a_clear_error(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit) as exit_info:
+        train.main(argv + ["--out", str(tmp_path / "x"), "--no-progress"])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_resume_without_a_checkpoint(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        train.main(["--agent", "dqn", "--out", str(tmp_path / "none"), "--resume", "--no-progress"])
+    assert "no checkpoint at" in capsys.readouterr().err
+
+
+def test_curriculum_raises_difficulty_every_period():
+    run = train.Run(small("qr-dqn", settings=SMALL + (("curriculum_period", 50),)))
+    got = [int(run.loop.params_at(jnp.int32(s)).difficulty) for s in (0, 49, 50, 149, 150, 199, 200, 10_000)]
+    assert got == [1, 1, 2, 3, 4, 4, 5, 5]
+    default = train.Run(small("qr-dqn"))
+    assert int(default.loop.params_at(jnp.int32(199_999)).difficulty) == 4
+    assert int(default.loop.params_at(jnp.int32(200_000)).difficulty) == 5
