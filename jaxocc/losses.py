@@ -15,6 +15,7 @@ and to build targets:
 """
 from __future__ import annotations
 
+import chex
 import jax
 import jax.numpy as jnp
 
@@ -75,6 +76,7 @@ def quantile_huber_loss(pred, target, kappa: float = 1.0):
     """
     if kappa < 0:
         raise ValueError(f"kappa must be >= 0, got {kappa}")
+    chex.assert_rank([pred, target], 1)
     tau = quantile_midpoints(pred.shape[-1])
     u = jax.lax.stop_gradient(target)[None, :] - pred[:, None]  # (N, M)
     below = jax.lax.stop_gradient((u < 0.0).astype(pred.dtype))
@@ -97,6 +99,7 @@ def dqn_loss(q_taken, target, kappa: float = float("inf")):
     The default kappa = inf is the squared error, whose minimiser is the mean: a Huber loss with a
     small kappa tends to a median-like value when rewards are large (a -20 cliff, a collision).
     """
+    chex.assert_equal_shape([q_taken, target])
     u = jax.lax.stop_gradient(target) - q_taken
     return jnp.mean(0.5 * u * u if kappa == float("inf") else huber(u, kappa))
 
@@ -117,6 +120,7 @@ def next_action(next_z, action, spec: str, target: str):
 
 def gather_action(z, action):
     """z (batch, A, N) at the given actions (batch,): (batch, N)."""
+    chex.assert_rank([z, action], [3, 1])
     return jnp.take_along_axis(z, action[:, None, None], axis=1)[:, 0]
 
 
@@ -139,5 +143,7 @@ def soft_next_value(next_z, alpha, next_log_pi):
 def lower_critic(z, spec: str):
     """Of twin critics' quantiles z (2, batch, N), per sample the one with the lower value `spec`
     (the twin-critic minimum of SAC, applied to whole distributions as in QR-SAC): (batch, N)."""
+    chex.assert_rank(z, 3)
+    chex.assert_axis_dimension(z, 0, 2)
     v = distribution_value(z, spec)  # (2, batch)
     return jnp.where((v[0] <= v[1])[:, None], z[0], z[1])

@@ -97,10 +97,22 @@ class Run:
         self.sharding = None
         if len(devices) > 1 and cfg.seeds % len(devices) == 0:
             self.sharding = NamedSharding(Mesh(np.array(devices), ("seed",)), PartitionSpec("seed"))
-        self._init = jax.jit(jax.vmap(self.loop.init))
+        # Seeds are a vmap; one seed runs unbatched with a leading axis of 1 added (the vmap of a
+        # single seed measured 1.5x slower on CPU: XLA batches every matmul over the seed axis).
+        if cfg.seeds == 1:
+            def add_axis(tree):
+                return jax.tree.map(lambda x: x[None], tree)
+
+            def init(keys):
+                return add_axis(self.loop.init(keys[0]))
+
+            def chunk(ts, n):
+                return add_axis(self.loop.train_chunk(jax.tree.map(lambda x: x[0], ts), n))
+        else:
+            init, chunk = jax.vmap(self.loop.init), jax.vmap(self.loop.train_chunk, in_axes=(0, None))
+        self._init = jax.jit(init)
         # The train state is donated: without it, XLA copies the whole replay buffer every chunk.
-        self._chunk = jax.jit(jax.vmap(self.loop.train_chunk, in_axes=(0, None)), static_argnums=1,
-                              donate_argnums=0)
+        self._chunk = jax.jit(chunk, static_argnums=1, donate_argnums=0)
 
     def keys(self):
         return jax.random.split(jax.random.PRNGKey(self.cfg.seed), self.cfg.seeds)

@@ -1,0 +1,64 @@
+"""The evaluation metrics on a crafted episode log, computed by hand."""
+import math
+
+import numpy as np
+import pytest
+
+from jaxocc import evaluate, metrics
+
+# Two envs over five steps. env 0: an episode that ends in a collision at t = 1 (return 1 + 2),
+# then one cut off by the time limit at t = 4 (return 3 + 4 + 5). env 1: one that reaches the end
+# of the road at t = 1 (return 10 + 0), then an unfinished tail (t = 2..4), left out.
+LOG = {
+    "reward": np.array([[1, 10], [2, 0], [3, 1], [4, 1], [5, 1]], float),
+    "done": np.array([[0, 0], [1, 1], [0, 0], [0, 0], [1, 0]], bool),
+    "collision": np.array([[0, 0], [1, 0], [0, 0], [0, 0], [0, 0]], bool),
+    "success": np.array([[0, 0], [0, 1], [0, 0], [0, 0], [0, 0]], bool),
+    "truncated": np.array([[0, 0], [0, 0], [0, 0], [0, 0], [1, 0]], bool),
+    "speed": np.array([[1, 2], [3, 4], [5, 6], [7, 8], [9, 10]], float),
+    "accel": np.array([[-4, 0], [-2, 1], [0, 2], [1, 3], [2, 4]], float),
+}
+
+
+def test_metrics_by_hand():
+    ep = metrics.episodes(LOG)
+    assert sorted(ep["return"].tolist()) == [3.0, 10.0, 12.0]
+    s = metrics.summarise(LOG)
+    assert s["episodes"] == 3 and s["steps"] == 10
+    assert s["r_bar"] == pytest.approx(25 / 3)
+    assert s["collision_pct"] == pytest.approx(100 / 3)
+    assert s["success_pct"] == pytest.approx(100 / 3)
+    assert s["v_bar"] == pytest.approx(5.5)
+    # sorted accelerations -4 -2 0 0 1 1 2 2 3 4; the 5th percentile sits at 0.45 of the way
+    # from the first to the second (linear interpolation): -4 + 0.45 * 2
+    assert s["a5"] == pytest.approx(-3.1)
+    # the interval over episodes: 1.96 * std(3, 10, 12; ddof 1) / sqrt(3)
+    assert s["r_bar_ci95"] == pytest.approx(1.959964 * np.std([3, 10, 12], ddof=1) / math.sqrt(3))
+    lo, hi = s["collision_pct_ci95"]
+    assert lo < 100 / 3 < hi and 0 <= lo and hi <= 100
+
+
+def test_over_seeds():
+    a, b = metrics.summarise(LOG), dict(metrics.summarise(LOG), r_bar=25 / 3 + 2.0)
+    out = metrics.over_seeds([a, b])
+    assert out["r_bar"] == pytest.approx(25 / 3 + 1.0)
+    assert out["r_bar_seeds_ci95"] == pytest.approx(1.959964 * np.std([0, 2], ddof=1) / math.sqrt(2))
+    assert out["episodes"] == 6 and out["seeds"] == 2
+
+
+def test_evaluation_is_deterministic_for_a_seed_and_writes_json(tmp_path):
+    a = evaluate.evaluate("naive", "curved_road", steps=640, seeds=2, out=tmp_path / "a.json")
+    b = evaluate.evaluate("naive", "curved_road", steps=640, seeds=2)
+    assert a["per_seed"] == b["per_seed"]
+    assert a["per_seed"][0] != a["per_seed"][1]  # the seeds differ
+    assert (tmp_path / "a.json").exists() and '"summary"' in (tmp_path / "a.json").read_text()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(policy="careful", scenario="curved_road"), "unknown planner 'careful'; valid planners: fixed, naive, aware"),
+    (dict(policy="fixed", scenario="highway"), "unknown scenario"),
+    (dict(policy="fixed", scenario="curved_road", steps=0), "steps must be > 0"),
+])
+def test_bad_evaluation_input(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        evaluate.evaluate(**kwargs)
