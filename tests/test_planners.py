@@ -61,8 +61,26 @@ def test_unknown_planner():
         planners.make("careful", ogm.GridParams(), planners.PlannerParams(speed_limit=10.0))
 
 
-def test_stopping_speed_by_hand():
-    # 1 s at v, then v^2 / 8 m at 4 m/s^2: v = 4 stops in 4 + 2 = 6 m
-    assert float(planners.stopping_speed(6.0, 4.0, 1.0)) == pytest.approx(4.0)
-    assert float(planners.stopping_speed(8.0, 4.0)) == pytest.approx(8.0)
+def test_stopping_speeds_by_hand():
+    assert float(planners.stopping_speed(8.0, 4.0)) == pytest.approx(8.0)  # 64 / 8 = 8 m
     assert float(planners.stopping_speed(-1.0, 4.0)) == 0.0
+    # from 6 m/s, ending the step at 4 m/s covers (6 + 4) / 2 = 5 m, then 16 / 8 = 2 m to stop
+    assert float(planners.next_speed_to_stop(7.0, 6.0, 4.0, 1.0)) == pytest.approx(4.0)
+    assert float(planners.next_speed_to_stop(2.0, 6.0, 4.0, 1.0)) == 0.0  # too close: brake
+
+
+def test_aware_stops_before_a_car_in_its_lane_but_not_for_a_wall_beside_it():
+    env = jaxocc.make("curved_road")
+    params = env.make_params(difficulty=1)
+    obs, _ = env.reset(jax.random.PRNGKey(0), params)
+    aware = jax.jit(planners.for_env("aware", env, params))
+    cells = ogm.cell_geometry(params.grid)
+    row = int(np.argmin(np.abs(cells.x[:, 0] - 6.0)))
+    centre = int(np.argmin(np.abs(cells.y[0])))
+    assert np.asarray(aware(with_cell(obs, row, centre, ogm.OCCUPIED)))[0] < 0.0  # brakes hard
+    wall = obs
+    for r in range(32):  # on every row, the off-road cell nearest 2.4 m left of the ego: a wall
+        cols = [c for c in range(32) if float(obs[r, c, 2]) < 0.5]
+        if cols:
+            wall = wall.at[r, min(cols, key=lambda c: abs(float(cells.y[r, c]) - 2.4)), 0].set(ogm.OCCUPIED)
+    assert np.asarray(aware(wall))[0] > 5.0  # drives on
