@@ -41,14 +41,10 @@ class DQNConfig:
     max_grad_norm: float = struct.field(pytree_node=False, default=10.0)
 
     def validate(self) -> "DQNConfig":
-        losses.value_weights(self.value, self.n_quantiles)  # raises on a bad value
-        if self.target not in ("pi", "tau"):
-            raise ValueError(f"unknown target {self.target!r}; valid targets: pi, tau")
-        for name in ("n_quantiles", "target_period", "eps_decay_steps", "features"):
+        losses.check_settings(self.value, self.target, self.n_quantiles, self.gamma)
+        for name in ("target_period", "eps_decay_steps", "features"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
         return self
 
 

@@ -53,6 +53,17 @@ def value_weights(spec: str, n: int) -> jnp.ndarray:
     raise ValueError(f"unknown value {spec!r}; valid values: {', '.join(VALUE_SPECS)}")
 
 
+def check_settings(value: str, target: str, n_quantiles: int, gamma: float) -> None:
+    """Raise ValueError on a bad value spec, target ("pi" or "tau"), quantile count or discount."""
+    if n_quantiles <= 0:
+        raise ValueError(f"n_quantiles must be > 0, got {n_quantiles}")
+    value_weights(value, n_quantiles)
+    if target not in ("pi", "tau"):
+        raise ValueError(f"unknown target {target!r}; valid targets: pi, tau")
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"gamma must be in [0, 1], got {gamma}")
+
+
 def distribution_value(z, spec: str):
     """The value (...) of quantile vectors z (..., N) under `spec`."""
     return z @ value_weights(spec, z.shape[-1])

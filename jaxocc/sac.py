@@ -47,16 +47,14 @@ class SACConfig:
     max_grad_norm: float = struct.field(pytree_node=False, default=10.0)
 
     def validate(self) -> "SACConfig":
-        losses.value_weights(self.value, self.n_quantiles)
-        if self.target not in ("pi", "tau"):
-            raise ValueError(f"unknown target {self.target!r}; valid targets: pi, tau")
-        for name in ("n_quantiles", "features", "init_alpha", "lr"):
+        losses.check_settings(self.value, self.target, self.n_quantiles, self.gamma)
+        for name in ("features", "init_alpha", "lr"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.warmup_steps < 0:
+            raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
         if not 0.0 < self.polyak <= 1.0:
             raise ValueError(f"polyak must be in (0, 1], got {self.polyak}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
         return self
 
 
