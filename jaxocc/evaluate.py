@@ -42,8 +42,9 @@ def policy_for(policy: str, env, env_params) -> Callable:
     return loaded.act
 
 
-def rollout(act: Callable, env, env_params, steps: int, num_envs: int, key) -> dict:
-    """A log (see jaxocc.metrics) of ceil(steps / num_envs) vector steps of `act`."""
+def rollout(act: Callable, env, env_params, steps: int, num_envs: int, key, extra=()) -> dict:
+    """A log (see jaxocc.metrics) of ceil(steps / num_envs) vector steps of `act`, with the
+    `extra` info fields too (e.g. "progress", "lateral_offset": the ego's s and l)."""
     auto = AutoReset(env)
     n_steps = math.ceil(steps / num_envs)
     k_reset, k_run = jax.random.split(key)
@@ -53,7 +54,7 @@ def rollout(act: Callable, env, env_params, steps: int, num_envs: int, key) -> d
         obs, state = carry
         obs, state, reward, done, info = jax.vmap(auto.step, in_axes=(0, 0, 0, None))(
             jax.random.split(k, num_envs), state, act(obs), env_params)
-        return (obs, state), dict({f: info[f] for f in LOG_FIELDS}, reward=reward, done=done)
+        return (obs, state), dict({f: info[f] for f in LOG_FIELDS + tuple(extra)}, reward=reward, done=done)
 
     run = jax.jit(lambda c, ks: jax.lax.scan(body, c, ks)[1])
     return jax.device_get(run((obs, state), jax.random.split(k_run, n_steps)))

@@ -126,18 +126,16 @@ def _single(kind: str, obs, grid: ogm.GridParams, p: PlannerParams):
     # Cells whose centre lies at least half a cell inside the lane: a wall or a parked van beside
     # the lane shares cells with its edge and must not count.
     in_path = has_lane & (jnp.abs(lateral) <= 0.5 * (p.lane_width - grid.resolution))
-    d_obj = _nearest(in_path & occupied & carriageway, dist) - p.margin
-    if kind == "naive":
-        target = jnp.minimum(p.speed_limit, stopping_speed(d_obj, p.decel))
-        v_next = jnp.maximum(target, v0 - p.decel * p.step_seconds)
-        return jnp.stack([speed_command(v0, v_next, p), jnp.float32(0.0)])
+    # Objects in the lane, and pedestrians on the crosswalk beside it (they are crossing into it).
+    # An object may sit anywhere in its cell: measure to the cell's nearest point.
     near = has_lane & (jnp.abs(lateral) <= p.half_width + p.beside)
-    # Pedestrians on the crosswalk beside the path will walk into it; an object may sit anywhere
-    # in its cell, so measure to the cell's nearest point.
     on_crosswalk = jnp.abs(raster - road.CROSSWALK) < 0.1
-    d_obj = jnp.minimum(d_obj, _nearest(near & occupied & on_crosswalk, dist) - p.margin) \
-        - grid.resolution / jnp.sqrt(2.0)
+    objects = (in_path & occupied & carriageway) | (near & occupied & on_crosswalk)
+    d_obj = _nearest(objects, dist) - p.margin - grid.resolution / jnp.sqrt(2.0)
     v_obj = next_speed_to_stop(d_obj, v0, p.decel, p.step_seconds)
+    if kind == "naive":  # brakes at most at decel, and only for what it sees
+        v_next = jnp.maximum(jnp.minimum(p.speed_limit, v_obj), v0 - p.decel * p.step_seconds)
+        return jnp.stack([speed_command(v0, v_next, p), jnp.float32(0.0)])
     v_obj = jnp.where(v_obj < p.creep, 0.0, v_obj)  # stop: never creep into an object
     # The nearest unknown cell where a road user may be, on or beside the path.
     where_users = raster >= 0.5 * (road.OFFROAD + road.SIDEWALK)  # sidewalk, crosswalk, road
