@@ -18,7 +18,7 @@ import pathlib
 
 import numpy as np
 
-from benchmarks.table1 import AGENTS, PLANNERS, policy_path
+from jaxocc.table import AGENTS, PLANNERS, policy_path
 
 DEFAULT_CHECKPOINTS = pathlib.Path("checkpoints")
 DEFAULT_OUT = pathlib.Path("benchmarks/results")

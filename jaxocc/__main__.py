@@ -1,10 +1,14 @@
-"""The main job's built-in default: render both scenes and run a short batched rollout.
+"""The main job's built-in default: render both scenes, a batched rollout, and the JAX Table 1.
 
     python -m jaxocc [--out out] [--envs 256] [--steps 60] [--difficulty 5] [--seed 0]
+                     [--eval-steps 10000] [--checkpoints checkpoints]
 
 Writes out/<scene>.png (scene and observation) and out/rollout.json, and prints per scene the
 episodes finished, collision rate, mean return and speed of a constant-speed driver (the speed
-limit, centred in its lane), and the env-steps/s of the batched rollout.
+limit, centred in its lane), and the env-steps/s of the batched rollout. Then it evaluates the
+three planners and every shipped agent (checkpoints/SCENE/AGENT/policy-seed0.msgpack) for
+--eval-steps env steps per scene at difficulty 5 and prints the paper's Table 1 layout
+(`jaxocc.table`), writing out/table1_jax.json; --eval-steps 0 skips it.
 """
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxocc
+from jaxocc import table
 from jaxocc.render import render
 
 
@@ -86,9 +91,12 @@ def main(argv=None) -> dict:
     parser.add_argument("--steps", type=int, default=60, help="steps per environment (default: 60)")
     parser.add_argument("--difficulty", type=int, default=5, help="1..5 (default: 5)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--eval-steps", type=int, default=10_000,
+                        help="env steps per scene for each policy of the table (0: no table)")
+    parser.add_argument("--checkpoints", default="checkpoints", help="where the shipped agents are")
     args = parser.parse_args(argv)
-    if args.envs <= 0 or args.steps <= 0:
-        parser.error("--envs and --steps must be > 0")
+    if args.envs <= 0 or args.steps <= 0 or args.eval_steps < 0:
+        parser.error("--envs and --steps must be > 0, --eval-steps >= 0")
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
@@ -109,6 +117,11 @@ def main(argv=None) -> dict:
             f"{stats['env_steps_per_s']:,.0f} env-steps/s  -> {picture}"
         )
     (out / "rollout.json").write_text(json.dumps(results, indent=2))
+    if args.eval_steps:
+        print(f"\nTable 1 (JAX, difficulty 5, {args.eval_steps} env steps per policy and scene):")
+        evaluated = table.evaluate_all(args.checkpoints, args.eval_steps, out=out / "table1_jax.json",
+                                       log=lambda line: print(line, flush=True))
+        print("\n" + table.markdown(evaluated))
     return results
 
 

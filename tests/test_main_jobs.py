@@ -10,7 +10,8 @@ import pytest
 @pytest.mark.slow
 def test_demo_renders_both_scenes_and_rolls_out(tmp_path):
     done = subprocess.run(
-        [sys.executable, "-m", "jaxocc", "--out", str(tmp_path), "--envs", "8", "--steps", "40"],
+        [sys.executable, "-m", "jaxocc", "--out", str(tmp_path), "--envs", "8", "--steps", "40",
+         "--eval-steps", "64"],
         capture_output=True, text=True, timeout=600,
     )
     assert done.returncode == 0, done.stderr
@@ -22,6 +23,10 @@ def test_demo_renders_both_scenes_and_rolls_out(tmp_path):
         assert stats["env_steps_per_s"] > 0
         assert matplotlib.image.imread(tmp_path / f"{scene}.png").shape[1] > 600
         assert scene in done.stdout
+    table = json.loads((tmp_path / "table1_jax.json").read_text())["results"]
+    for scene in ("pedestrian_crossing", "curved_road"):
+        assert {"fixed", "naive", "aware"} <= set(table[scene])
+    assert "| aware |" in done.stdout
 
 
 def test_demo_rejects_bad_arguments(tmp_path):

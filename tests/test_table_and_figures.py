@@ -4,12 +4,13 @@ import json
 import pytest
 
 from benchmarks import figures, table1
+from jaxocc import table
 
 
 def test_markdown_marks_missing_agents_and_shows_the_paper_beside():
     results = {"curved_road": {"aware": {"r_bar": 100.0, "collision_pct": 0.0, "v_bar": 7.0, "a5": -3.0}},
                "pedestrian_crossing": {}}
-    md = table1.markdown(results).splitlines()
+    md = table.markdown(results).splitlines()
     assert md[0].startswith("| agent | r_bar curved_road | coll % curved_road")
     aware = next(line for line in md if line.startswith("| aware "))
     assert "100.00 (134.79)" in aware and "0.00 (0)" in aware and "missing (100.51)" in aware
@@ -23,8 +24,8 @@ def test_markdown_marks_missing_agents_and_shows_the_paper_beside():
 def test_table1_evaluates_planners_and_writes_json(tmp_path, capsys):
     table1.main(["--steps", "128", "--checkpoints", str(tmp_path / "none"), "--out", str(tmp_path)])
     data = json.loads((tmp_path / "table1_jax.json").read_text())
-    for scene in table1.SCENES:
-        assert set(data["results"][scene]) == set(table1.PLANNERS)
+    for scene in table.SCENES:
+        assert set(data["results"][scene]) == set(table.PLANNERS)
         assert data["results"][scene]["fixed"]["steps"] == 128
     out = capsys.readouterr().out
     assert "missing" in out and "| fixed |" in out
