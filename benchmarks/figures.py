@@ -3,7 +3,7 @@
     python -m benchmarks.figures [--checkpoints DIR] [--out DIR] [--episodes-steps 3000]
 
 - OUT/training_curves.png: for each scene, the mean training return, collision rate and speed
-  against env steps of every run under DIR/SCENE/AGENT/metrics.jsonl (each agent's mean over its
+  against env steps of every finished run under DIR/SCENE/AGENT/metrics.jsonl (each agent's mean over its
   seeds, with a band from the lowest to the highest seed where there are several), smoothed over
   5 chunks;
 - OUT/behaviour.png: ego positions (s along the road, lateral offset l) at every step of many
@@ -27,11 +27,12 @@ CURVES = (("mean_return", "mean return"), ("collision_rate", "collision rate"), 
 
 
 def read_runs(checkpoints: pathlib.Path, scene: str) -> dict:
-    """agent -> {seed: (env_steps (n,), {metric: (n,)})} from the runs' metrics.jsonl."""
+    """agent -> {seed: (env_steps (n,), {metric: (n,)})} from the metrics.jsonl of the finished
+    runs (those that exported their policy)."""
     runs = {}
     for agent in AGENTS:
         path = checkpoints / scene / agent / "metrics.jsonl"
-        if not path.exists():
+        if not path.exists() or not policy_path(checkpoints, scene, agent).exists():
             continue
         by_seed: dict = {}
         for line in path.read_text().splitlines():

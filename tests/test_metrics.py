@@ -62,3 +62,21 @@ def test_evaluation_is_deterministic_for_a_seed_and_writes_json(tmp_path):
 def test_bad_evaluation_input(kwargs, message):
     with pytest.raises(ValueError, match=message):
         evaluate.evaluate(**kwargs)
+
+
+def test_a_shipped_policy_is_refused_on_another_scene_or_grid():
+    import pathlib
+
+    import jaxocc
+    from jaxocc import ogm, policies
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "checkpoints/pedestrian_crossing/dqn/policy-seed0.msgpack"
+    env = jaxocc.make("curved_road")
+    with pytest.raises(policies.PolicyFileError, match="trained on 'pedestrian_crossing'"):
+        evaluate.policy_for(str(path), env, env.make_params(difficulty=5))
+    crossing = jaxocc.make("pedestrian_crossing")
+    small_grid = crossing.make_params(difficulty=5, grid=ogm.GridParams(size=16))
+    with pytest.raises(policies.PolicyFileError, match=r"reads observations of shape \(32, 32, 4\)"):
+        evaluate.policy_for(str(path), crossing, small_grid)
+    act = evaluate.policy_for(str(path), crossing, crossing.make_params(difficulty=5))
+    assert act(np.zeros((2, 32, 32, 4), np.float32)).shape == (2, 2)

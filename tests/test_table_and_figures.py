@@ -1,10 +1,14 @@
 """The Table 1 and figures scripts, on real evaluations and real run logs."""
 import json
+import pathlib
+import shutil
 
 import pytest
 
 from benchmarks import figures, table1
 from jaxocc import table
+
+SHIPPED = pathlib.Path(__file__).resolve().parents[1] / "checkpoints/pedestrian_crossing/dqn/policy-seed0.msgpack"
 
 
 def test_markdown_marks_missing_agents_and_shows_the_paper_beside():
@@ -38,10 +42,12 @@ def test_figures_from_run_logs_and_rollouts(tmp_path):
     lines = [{"env_steps": 4000 * (i + 1), "seed": s, "mean_return": float(i + s), "collision_rate": 0.5,
               "mean_speed": 5.0, "difficulty": 1} for s in (0, 1) for i in range(8)]
     (run / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    assert figures.read_runs(tmp_path / "ckpt", "pedestrian_crossing") == {}  # not finished yet
+    shutil.copy(SHIPPED, run / "policy-seed0.msgpack")  # a real policy file: the run is finished
     runs = figures.read_runs(tmp_path / "ckpt", "pedestrian_crossing")
     assert set(runs) == {"qr-dqn"} and set(runs["qr-dqn"]) == {0, 1}
     assert figures.plot_training_curves(tmp_path / "ckpt", tmp_path / "curves.png") == 1
     assert (tmp_path / "curves.png").stat().st_size > 10_000
     names = figures.plot_behaviour(tmp_path / "ckpt", tmp_path / "behaviour.png", steps=128)
-    assert names == ["fixed", "naive", "aware"]  # qr-dqn has a log but no policy file
+    assert names == ["fixed", "naive", "aware", "qr-dqn"]
     assert (tmp_path / "behaviour.png").stat().st_size > 10_000
