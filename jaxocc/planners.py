@@ -86,11 +86,6 @@ def lane_geometry(obs, grid: ogm.GridParams, p: PlannerParams):
     return dist, lateral, has_lane
 
 
-def stopping_speed(distance, decel):
-    """The speed (m/s) from which a constant deceleration `decel` stops within `distance` (m)."""
-    return jnp.sqrt(2.0 * decel * jnp.maximum(distance, 0.0))
-
-
 def next_speed_to_stop(distance, v0, decel, step):
     """The highest speed v at the end of this step (from v0, speed changing linearly over `step`
     s) from which `decel` still stops within `distance` (m) of where the step began:

@@ -62,8 +62,9 @@ def test_unknown_planner():
 
 
 def test_stopping_speeds_by_hand():
-    assert float(planners.stopping_speed(8.0, 4.0)) == pytest.approx(8.0)  # 64 / 8 = 8 m
-    assert float(planners.stopping_speed(-1.0, 4.0)) == 0.0
+    # with no step to cover first: v^2 / (2 decel) = distance, 64 / 8 = 8 m
+    assert float(planners.next_speed_to_stop(8.0, 0.0, 4.0, 0.0)) == pytest.approx(8.0)
+    assert float(planners.next_speed_to_stop(-1.0, 0.0, 4.0, 0.0)) == 0.0
     # from 6 m/s, ending the step at 4 m/s covers (6 + 4) / 2 = 5 m, then 16 / 8 = 2 m to stop
     assert float(planners.next_speed_to_stop(7.0, 6.0, 4.0, 1.0)) == pytest.approx(4.0)
     assert float(planners.next_speed_to_stop(2.0, 6.0, 4.0, 1.0)) == 0.0  # too close: brake
