@@ -57,3 +57,15 @@ def road_raster(x, y, layout: SceneLayout):
         in_walk = jnp.abs(x - layout.crosswalk_s) <= 0.5 * layout.crosswalk_width
         value = jnp.where(on_road & in_walk, CROSSWALK, value)
     return value
+
+
+def world_to_frenet(x, y, yaw, layout: SceneLayout):
+    """Frenet (s, l, heading relative to the lane) of a world pose (x, y, yaw rad).
+
+    The inverse of `frenet_to_world` (for the curved road, on the arc's first turn).
+    """
+    if not layout.curved:
+        return jnp.asarray(x), jnp.asarray(y), jnp.asarray(yaw)
+    radius = layout.curve_radius
+    s = radius * jnp.arctan2(x, radius - y)
+    return s, lateral_offset(x, y, layout), yaw - s / radius

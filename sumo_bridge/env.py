@@ -1,0 +1,312 @@
+"""`SumoEnv`: a jaxocc scene run in real SUMO through libsumo, with the JAX env's observation,
+action and reward.
+
+    env = SumoEnv("pedestrian_crossing", difficulty=5)
+    obs, info = env.reset(seed=0)                 # obs (32, 32, 4) float32, as jaxocc
+    obs, reward, terminated, truncated, info = env.step(np.array([8.0, 0.0]))   # (v_f m/s, l_f m)
+    env.close()
+
+What comes from where:
+- The episode's random scene (ego speed, pedestrians' spawn time, place and speed, the stopped
+  car) is sampled by the JAX env's own `initial_state`, so both simulators draw from one
+  distribution and a seed gives the same scene in both.
+- The ego follows jaxocc's Frenet trajectory (`jaxocc.dynamics.substep`) on every 0.1 s SUMO
+  step: it is placed with `vehicle.moveToXY` (keepRoute=2) and has SUMO's speed and lane-change
+  safety off (speed mode 0, lane-change mode 0), so nothing in SUMO stops it from colliding.
+- Pedestrians are SUMO persons moved by SUMO's striping model. They depart at the sampled time
+  and place on a footway behind the occluder, walk at the sampled speed, cross on the priority
+  crossing, and wait beyond the far sidewalk (as the JAX pedestrians stop there).
+- The OGM is ray-cast by the jaxocc ray caster (`Env.observe`) from the poses and sizes SUMO
+  reports: persons, the parked occluder, the stopped car, the barrier polygon (its vertices'
+  centroid and mean radius), and the ego itself.
+- Collisions are jaxocc's footprint check (`Env.collides`) on every SUMO step, the ground truth.
+  SUMO's own collision report (`--collision.check-junctions`, action warn) is kept beside it in
+  info["sumo_collision"].
+
+One SUMO runs per process (libsumo is a process-wide singleton): a second open SumoEnv in the
+same process is refused. Parallel evaluation uses worker processes (`sumo_bridge.evaluation`).
+"""
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxocc import dynamics, reward, road
+from jaxocc.actors import Pedestrians
+from jaxocc.dynamics import EgoState
+from jaxocc.env import make
+from jaxocc.ogm import GridParams
+from sumo_bridge import network
+from sumo_bridge.binaries import binary, libsumo
+
+WARMUP_STEPS = 3  # SUMO steps before the episode's t = 0: insert, park the occluder, place the ego
+FOREVER = 1e7  # s: the duration of the parked and stopped vehicles' stops
+EGO, OCCLUDER, STOPPED = "ego", "occluder", "stopped"
+
+
+class SumoError(RuntimeError):
+    """SUMO failed or refused a command mid-episode (the episode cannot go on)."""
+
+
+_OPEN = {"env": None}
+
+
+def _yaw(angle_deg: float) -> float:
+    """jaxocc yaw (rad) of a SUMO heading (degrees, 0 = north, clockwise)."""
+    return math.radians(90.0 - angle_deg)
+
+
+class SumoEnv:
+    """One jaxocc scene in SUMO. `scene`: "pedestrian_crossing" or "curved_road"."""
+
+    def __init__(self, scene: str, difficulty: int = 5, grid: GridParams | None = None,
+                 cache=None, sumo_binary: str | None = None):
+        self.jax_env = make(scene)
+        self.params = self.jax_env.make_params(difficulty=difficulty, grid=grid)
+        self.layout = self.params.layout
+        self.network = network.build(self.layout, difficulty, cache)
+        self.traci = libsumo()
+        self.sumo_binary = sumo_binary or binary("sumo")
+        dyn = self.params.dynamics
+        self.step_length = dyn.step_seconds / dyn.n_substeps
+        p = self.params
+        self._initial = jax.jit(lambda key: self.jax_env.initial_state(key, p))
+        self._observe = jax.jit(lambda state, first: self.jax_env.observe(state, p, first))
+        self._collides = jax.jit(lambda state, ego: self.jax_env.collides(state, ego, 0.0, p))
+        self._substep = jax.jit(lambda ego, a: dynamics.substep(ego, a, dyn))
+        self._reward = jax.jit(lambda v, acc, l, c: reward.reward(v, acc, l, c, self.layout.speed_limit))
+        self._started = False
+        self._error_log = str(pathlib.Path(self.network.net_file).with_name(f"sumo-errors-{os.getpid()}.log"))
+        self._state = None
+        self._barrier = None
+
+    # ------------------------------------------------------------------ lifecycle
+    @property
+    def observation_shape(self):
+        return self.jax_env.observation_shape(self.params)
+
+    def action_bounds(self):
+        return self.jax_env.action_bounds(self.params)
+
+    def _args(self, seed: int):
+        return ["-n", self.network.net_file, "-a", self.network.additional_file,
+                "--step-length", f"{self.step_length:g}", "--begin", "0",
+                "--collision.check-junctions", "true", "--collision.action", "warn",
+                "--pedestrian.model", "striping", "--time-to-teleport", "-1",
+                "--no-step-log", "true", "--no-warnings", "true", "--seed", str(seed),
+                "--error-log", self._error_log]
+
+    def _sumo_said(self) -> str:
+        """The last lines SUMO wrote to its error log, for an error message."""
+        try:
+            lines = pathlib.Path(self._error_log).read_text().strip().splitlines()
+        except OSError:
+            return ""
+        return (" SUMO said: " + " | ".join(lines[-3:])) if lines else ""
+
+    def _load(self, seed: int) -> None:
+        if _OPEN["env"] is not None and _OPEN["env"] is not self:
+            raise RuntimeError("one SUMO instance runs per process and another SumoEnv is open here: "
+                               "close it first, or evaluate in worker processes (sumo_bridge.evaluation)")
+        try:
+            if self._started:
+                self.traci.load(self._args(seed))
+            else:
+                self.traci.start([self.sumo_binary] + self._args(seed))
+                self._started = True
+                _OPEN["env"] = self
+        except Exception as e:  # libsumo raises its own FatalTraCIError / TraCIException
+            self.close()
+            raise SumoError(f"SUMO did not start on {self.network.net_file}: {e}.{self._sumo_said()}") from e
+
+    def close(self) -> None:
+        """Stop this env's SUMO (safe to call twice)."""
+        if self._started:
+            try:
+                self.traci.close()
+            except Exception:
+                pass
+            self._started = False
+        if _OPEN["env"] is self:
+            _OPEN["env"] = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ------------------------------------------------------------------ episode
+    def sample_scene(self, seed: int = 0, key=None):
+        """The JAX env's initial state for `seed` (or a PRNG `key`): the episode's random scene."""
+        return self._initial(jax.random.PRNGKey(seed) if key is None else key)
+
+    def reset(self, seed: int = 0, key=None, scene=None):
+        """A new episode: (obs (size, size, 4) float32, info). The scene is sampled from `seed`
+        (or `key`) by the JAX env, or given as a jaxocc EnvState (`scene`)."""
+        scene = self.sample_scene(seed, key) if scene is None else scene
+        self._load(int(seed))
+        t = self.traci
+        lay, net = self.layout, self.network
+        try:
+            t.route.add("ego_route", list(net.ego_edges))
+            if net.occluder_space is not None:
+                t.vehicle.add(OCCLUDER, "ego_route", typeID=OCCLUDER, depart="now", departPos="stop")
+                t.vehicle.setParkingAreaStop(OCCLUDER, OCCLUDER, duration=FOREVER)
+            if lay.has_stopped_vehicle and bool(scene.box_on[-1]):
+                x, y, yaw = (float(v) for v in scene.boxes[-1, :3])
+                pos = float(road.world_to_frenet(x, y, yaw, lay)[0]) + network.LEAD_IN + 0.5 * lay.vehicle_length
+                edge = net.ego_edges[0]
+                t.vehicle.add(STOPPED, "ego_route", typeID=STOPPED, depart="now", departPos="stop",
+                              departSpeed="0", departLane=str(net.ego_lane))
+                t.vehicle.setStop(STOPPED, edge, pos=pos, laneIndex=net.ego_lane, duration=FOREVER)
+            t.vehicle.add(EGO, "ego_route", typeID=EGO, depart="now",
+                          departPos=f"{network.LEAD_IN + 0.5 * lay.ego_length:.3f}", departSpeed="0",
+                          departLane=str(net.ego_lane))
+            self._add_pedestrians(scene)
+            t.simulationStep()
+            t.vehicle.setSpeedMode(EGO, 0)
+            t.vehicle.setLaneChangeMode(EGO, 0)
+            t.simulationStep()
+            self._move_ego(scene.ego)
+            t.simulationStep()
+            if EGO not in t.vehicle.getIDList():
+                raise SumoError("SUMO did not insert the ego vehicle")
+            if net.occluder_space is not None and not t.vehicle.isStoppedParking(OCCLUDER):
+                raise SumoError("SUMO did not park the occluder in its space")
+            self._barrier = self._read_barrier()
+        except SumoError:
+            raise
+        except Exception as e:
+            raise SumoError(f"SUMO failed while setting up the episode: {e}.{self._sumo_said()}") from e
+        self._ego = scene.ego
+        self._state = scene
+        state = self._sensed(scene)
+        obs, self._state = self._observe(state, True)
+        return np.asarray(obs), {"sumo_time": t.simulation.getTime()}
+
+    def _add_pedestrians(self, scene) -> None:
+        if not self.layout.n_pedestrians:
+            return
+        fw = self.network.footway
+        t = self.traci
+        wp = np.asarray(scene.peds.waypoints)
+        t0, speed = np.asarray(scene.peds.t0), np.asarray(scene.peds.speed)
+        exit_pos = max(0.1, fw["target_y"] - fw["exit_start_y"])
+        for i in range(wp.shape[0]):
+            pid = f"ped{i}"
+            depart = WARMUP_STEPS * self.step_length + float(t0[i])
+            # A spawn point beyond the footway's corner starts at its end, next to the crossing.
+            pos = min(float(wp[i, 0, 0] - fw["start_x"]), fw["length"] - 0.1)
+            t.person.add(pid, fw["edge"], pos, depart=depart, typeID="walker")
+            t.person.appendWalkingStage(pid, [fw["edge"], fw["exit_edge"]], exit_pos, speed=float(speed[i]))
+            t.person.appendWaitingStage(pid, FOREVER)
+
+    def _read_barrier(self):
+        if not self.layout.has_barrier:
+            return None
+        ring = np.asarray(self.traci.polygon.getShape("barrier"), np.float64)
+        if len(ring) > 1 and np.allclose(ring[0], ring[-1]):
+            ring = ring[:-1]
+        centre = ring.mean(axis=0)
+        return centre, float(np.linalg.norm(ring - centre, axis=1).mean())
+
+    def _move_ego(self, ego: EgoState) -> None:
+        lay = self.layout
+        x, y, yaw = (float(v) for v in road.frenet_to_world(ego.s, ego.l, lay))
+        yaw += float(ego.heading)
+        half = 0.5 * lay.ego_length
+        self.traci.vehicle.moveToXY(EGO, "", -1, x + half * math.cos(yaw), y + half * math.sin(yaw),
+                                    angle=network.sumo_angle(yaw), keepRoute=2)
+
+    def _vehicle_box(self, vid: str) -> np.ndarray:
+        v = self.traci.vehicle
+        (fx, fy), yaw = v.getPosition(vid), _yaw(v.getAngle(vid))
+        half_len, half_w = 0.5 * v.getLength(vid), 0.5 * v.getWidth(vid)
+        return np.array([fx - half_len * math.cos(yaw), fy - half_len * math.sin(yaw), yaw, half_len, half_w],
+                        np.float32)
+
+    def sensed_ego(self, v) -> EgoState:
+        """The ego as SUMO reports it (Frenet pose from its position and angle), at speed v."""
+        box = self._vehicle_box(EGO)
+        s, l, heading = road.world_to_frenet(box[0], box[1], box[2], self.layout)
+        f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+        return EgoState(s=f32(s), l=f32(l), v=f32(v), heading=f32(heading))
+
+    def _sensed(self, state):
+        """`state` with every actor's pose replaced by what SUMO reports now."""
+        lay, t = self.layout, self.traci
+        n = lay.n_pedestrians
+        centres, present = np.zeros((n, 2), np.float32), np.zeros((n,), bool)
+        for pid in t.person.getIDList():
+            i = int(pid[3:])
+            centres[i], present[i] = t.person.getPosition(pid), True
+        wp = np.repeat(centres[:, None], 3, axis=1)
+        peds = Pedestrians(waypoints=jnp.asarray(wp), t0=jnp.asarray(np.where(present, 0.0, FOREVER), jnp.float32),
+                           speed=jnp.zeros((n,), jnp.float32))
+        boxes, box_on = np.asarray(state.boxes).copy(), np.asarray(state.box_on).copy()
+        k = 0
+        if lay.has_occluder:
+            boxes[k], box_on[k] = self._vehicle_box(OCCLUDER), True
+            k += 1
+        if lay.has_stopped_vehicle:
+            on = STOPPED in t.vehicle.getIDList()
+            if on:
+                boxes[k] = self._vehicle_box(STOPPED)
+            box_on[k] = on
+        out = state.replace(ego=self.sensed_ego(state.ego.v), peds=peds, boxes=jnp.asarray(boxes),
+                            box_on=jnp.asarray(box_on), t=jnp.zeros((), jnp.int32))
+        if self._barrier is not None:
+            out = out.replace(barrier_centre=jnp.asarray(self._barrier[0], jnp.float32),
+                              barrier_radius=jnp.asarray(self._barrier[1], jnp.float32))
+        return out
+
+    def _sumo_collision(self) -> bool:
+        return any(EGO in (c.collider, c.victim) for c in self.traci.simulation.getCollisions())
+
+    def step(self, action):
+        """Advance one step (1 s = n_substeps SUMO steps) under action (v_f m/s, l_f m).
+
+        Returns (obs, reward, terminated, truncated, info), as the JAX env (info has the same
+        keys, plus "sumo_collision"). A non-finite action raises ValueError.
+        """
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        action = np.asarray(action, np.float32).reshape(-1)
+        if action.shape != (2,) or not np.all(np.isfinite(action)):
+            raise ValueError(f"the action must be 2 finite numbers (v_f m/s, l_f m), got {action!r}")
+        dyn, lay = self.params.dynamics, self.layout
+        action = jnp.asarray(dynamics.clip_action(jnp.asarray(action), dyn))
+        prev, ego = self._state, self._ego
+        collision = sumo_collision = False
+        try:
+            for _ in range(dyn.n_substeps):
+                ego = self._substep(ego, action)
+                self._move_ego(ego)
+                self.traci.simulationStep()
+                sensed = self._sensed(prev.replace(ego=ego))
+                sumo_collision |= self._sumo_collision()
+                if bool(self._collides(sensed, sensed.ego)):
+                    collision = True
+                    break
+        except Exception as e:
+            raise SumoError(f"SUMO failed mid-episode: {e}.{self._sumo_said()}") from e
+        accel = (float(ego.v) - float(prev.ego.v)) / dyn.step_seconds
+        success = float(ego.s) >= lay.road_length and not collision
+        terminated = collision or success
+        t = int(prev.t) + 1
+        truncated = t >= int(self.params.max_steps) and not terminated
+        r = float(self._reward(ego.v, accel, ego.l, collision))
+        self._ego = ego
+        obs, state = self._observe(sensed, False)
+        self._state = state.replace(t=jnp.asarray(t, jnp.int32), ego=ego, accel=jnp.asarray(accel, jnp.float32))
+        info = {"speed": float(ego.v), "accel": accel, "lateral_offset": float(ego.l), "progress": float(ego.s),
+                "collision": collision, "success": success, "terminated": terminated, "truncated": truncated,
+                "difficulty": int(prev.difficulty), "invalid_action": False, "sumo_collision": sumo_collision,
+                "sumo_time": self.traci.simulation.getTime()}
+        return np.asarray(obs), r, terminated, truncated, info

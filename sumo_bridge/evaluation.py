@@ -1,0 +1,307 @@
+"""Evaluate policies in SUMO over worker processes, one SUMO each, with per-episode JSONL output.
+
+An `Episode` names a policy (a planner or an exported policy file), a scene, a difficulty, a seed
+and an episode index; its scene is drawn by the JAX env from `episode_key(seed, episode)`, so the
+same episode can be replayed in the JAX simulator (`jax_episodes`) for a paired comparison.
+
+`run` hands episodes to worker processes and appends each finished episode's record to a JSONL
+file as it arrives. A rerun with the same file skips the episodes already there, so a killed run
+resumes without redoing or losing one. A worker that dies (SUMO crashed or was killed) is
+replaced and its episode rerun; a SUMO error inside a worker restarts that worker's SUMO and
+reruns the episode. Either way every episode is counted once.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import multiprocessing as mp
+import os
+import pathlib
+import traceback
+from multiprocessing.connection import wait
+from typing import Callable, Iterable
+
+import numpy as np
+
+MAX_TRIES = 3  # runs of one episode (after crashes) before the evaluation gives up
+
+
+@dataclasses.dataclass(frozen=True)
+class Episode:
+    """One episode to evaluate. `name` labels the policy in results (e.g. "aware", "qr-dqn")."""
+
+    name: str
+    policy: str  # a planner name or the path of an exported policy
+    scene: str
+    difficulty: int
+    seed: int
+    episode: int
+
+    @property
+    def key(self) -> tuple:
+        return (self.name, self.scene, self.difficulty, self.seed, self.episode)
+
+
+class EvaluationError(RuntimeError):
+    """An episode could not be evaluated (after restarts), or a policy could not be loaded."""
+
+
+def episode_key(seed: int, episode: int):
+    """The PRNG key of episode `episode` under `seed` (the JAX env samples the scene from it)."""
+    import jax
+
+    return jax.random.fold_in(jax.random.PRNGKey(seed), episode)
+
+
+def sumo_seed(seed: int, episode: int) -> int:
+    """SUMO's own --seed for an episode."""
+    return (seed * 1_000_003 + episode) % (2 ** 31 - 1)
+
+
+def load_policy(policy: str, env, params) -> Callable:
+    """A jitted single-observation act(obs) -> action for a planner name or a policy file."""
+    import jax
+
+    from jaxocc.evaluate import policy_for
+
+    act = policy_for(policy, env, params)
+    return jax.jit(lambda obs: act(obs[None])[0])
+
+
+def record(ep: Episode, rewards, speeds, accels, info: dict, sumo_collision=None) -> dict:
+    """The JSONL record of one finished episode."""
+    out = {"name": ep.name, "policy": ep.policy, "scene": ep.scene, "difficulty": ep.difficulty,
+           "seed": ep.seed, "episode": ep.episode, "return": float(np.sum(rewards)), "length": len(rewards),
+           "collision": bool(info["collision"]), "success": bool(info["success"]),
+           "truncated": bool(info["truncated"]), "rewards": [float(r) for r in rewards],
+           "speeds": [float(v) for v in speeds], "accels": [float(a) for a in accels]}
+    if sumo_collision is not None:
+        out["sumo_collision"] = bool(sumo_collision)
+    return out
+
+
+def run_sumo_episode(env, act, ep: Episode) -> dict:
+    """Drive one episode of `act` in SumoEnv `env`; its record."""
+    import jax
+
+    obs, _ = env.reset(seed=sumo_seed(ep.seed, ep.episode), key=episode_key(ep.seed, ep.episode))
+    rewards, speeds, accels, sumo_collision = [], [], [], False
+    while True:
+        action = np.asarray(jax.device_get(act(obs)))
+        obs, r, terminated, truncated, info = env.step(action)
+        rewards.append(r)
+        speeds.append(info["speed"])
+        accels.append(info["accel"])
+        sumo_collision |= info["sumo_collision"]
+        if terminated or truncated:
+            return record(ep, rewards, speeds, accels, info, sumo_collision)
+
+
+def jax_episodes(episodes: list, policy: str | None = None) -> list:
+    """The same episodes (one policy, one scene, one difficulty) in the JAX simulator: records."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxocc.env import make
+
+    if not episodes:
+        return []
+    first = episodes[0]
+    env = make(first.scene)
+    params = env.make_params(difficulty=first.difficulty)
+    act = load_policy(policy or first.policy, env, params)
+    keys = jnp.stack([episode_key(e.seed, e.episode) for e in episodes])
+
+    def one(key):
+        obs, state = env.reset(key, params)
+
+        def body(carry, _):
+            obs, state, alive = carry
+            obs2, state2, r, done, info = env.step(None, state, act(obs), params)
+            log = {"alive": alive, "reward": r, "speed": info["speed"], "accel": info["accel"],
+                   "collision": info["collision"], "success": info["success"], "truncated": info["truncated"]}
+            return (obs2, state2, alive & ~done), log
+
+        _, log = jax.lax.scan(body, (obs, state, jnp.array(True)), None, length=int(params.max_steps))
+        return log
+
+    logs = jax.device_get(jax.jit(jax.vmap(one))(keys))
+    out = []
+    for i, ep in enumerate(episodes):
+        n = int(logs["alive"][i].sum())
+        last = {k: logs[k][i, n - 1] for k in ("collision", "success", "truncated")}
+        out.append(record(ep, logs["reward"][i, :n], logs["speed"][i, :n], logs["accel"][i, :n], last))
+    return out
+
+
+def read_records(path) -> list:
+    """The records of a JSONL file; a torn last line (a killed writer) is dropped."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def record_key(rec: dict) -> tuple:
+    return (rec["name"], rec["scene"], rec["difficulty"], rec["seed"], rec["episode"])
+
+
+# ---------------------------------------------------------------------------------- workers
+def _worker(conn, cache) -> None:
+    """A worker process: receives Episodes, answers ("ok", record) or ("error", message)."""
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    from jaxocc.env import make
+    from sumo_bridge.env import SumoEnv, SumoError
+
+    envs, acts = {}, {}
+    while True:
+        ep = conn.recv()
+        if ep is None:
+            break
+        try:
+            scene = (ep.scene, ep.difficulty)
+            if scene not in envs:
+                for other in envs.values():
+                    other.close()
+                envs = {scene: SumoEnv(ep.scene, difficulty=ep.difficulty, cache=cache)}
+            env = envs[scene]
+            if (ep.policy, scene) not in acts:
+                jax_env = make(ep.scene)
+                acts[(ep.policy, scene)] = load_policy(ep.policy, jax_env, jax_env.make_params(difficulty=ep.difficulty))
+            for attempt in range(MAX_TRIES):
+                try:
+                    rec = run_sumo_episode(env, acts[(ep.policy, scene)], ep)
+                    break
+                except SumoError:
+                    env.close()  # restart this worker's SUMO and rerun the episode
+                    if attempt == MAX_TRIES - 1:
+                        raise
+            conn.send(("ok", rec))
+        except Exception as e:
+            conn.send(("error", f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}"))
+    for env in envs.values():
+        env.close()
+
+
+class Pool:
+    """Worker processes (spawned: no forked JAX state), each running one SUMO."""
+
+    def __init__(self, workers: int, cache=None):
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.ctx = mp.get_context("spawn")
+        self.cache = cache
+        self.workers = [self._start() for _ in range(workers)]
+        self.busy: dict = {}  # worker index -> (Episode, tries)
+
+    def _start(self):
+        parent, child = self.ctx.Pipe()
+        proc = self.ctx.Process(target=_worker, args=(child, self.cache), daemon=True)
+        proc.start()
+        child.close()
+        return proc, parent
+
+    def pids(self) -> list:
+        return [p.pid for p, _ in self.workers]
+
+    def busy_pids(self) -> list:
+        return [self.workers[i][0].pid for i in self.busy]
+
+    def close(self) -> None:
+        for proc, conn in self.workers:
+            try:
+                conn.send(None)
+            except (OSError, BrokenPipeError):
+                pass
+        for proc, _ in self.workers:
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.kill()
+
+    def run(self, episodes: Iterable[Episode], on_record: Callable[[dict, "Pool"], None]) -> None:
+        """Evaluate `episodes`, calling on_record(record, pool) for each as it finishes."""
+        todo = [(ep, 0) for ep in episodes]
+        todo.reverse()
+        while todo or self.busy:
+            for i in range(len(self.workers)):
+                if i not in self.busy and todo:
+                    if not self.workers[i][0].is_alive():
+                        self.workers[i] = self._start()
+                    ep, tries = todo.pop()
+                    self.workers[i][1].send(ep)
+                    self.busy[i] = (ep, tries)
+            conns = {self.workers[i][1]: i for i in self.busy}
+            sentinels = {self.workers[i][0].sentinel: i for i in self.busy}
+            for ready in wait(list(conns) + list(sentinels)):
+                i = conns.get(ready, sentinels.get(ready))
+                if i not in self.busy:
+                    continue
+                ep, tries = self.busy[i]
+                message = None
+                if ready in conns:
+                    try:
+                        message = ready.recv()
+                    except (EOFError, OSError):
+                        message = None
+                if message is None:  # the worker died mid-episode: replace it, rerun the episode
+                    del self.busy[i]
+                    self.workers[i][0].join(timeout=5)
+                    self.workers[i] = self._start()
+                    if tries + 1 >= MAX_TRIES:
+                        raise EvaluationError(f"episode {ep.key} killed its SUMO worker {MAX_TRIES} times")
+                    todo.append((ep, tries + 1))
+                    continue
+                del self.busy[i]
+                status, payload = message
+                if status == "error":
+                    raise EvaluationError(f"episode {ep.key} failed in SUMO: {payload}")
+                on_record(payload, self)
+
+
+def run(episodes: list, out, workers: int = 2, cache=None, on_record=None) -> list:
+    """Evaluate `episodes` in SUMO, appending records to JSONL `out`; all records of `episodes`.
+
+    Episodes already in `out` are not rerun. on_record(record, pool) is called after each new
+    record is written (a progress bar, or a test that kills a worker).
+    """
+    out = pathlib.Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    have = {record_key(r): r for r in read_records(out)}
+    todo = [ep for ep in episodes if ep.key not in have]
+    if todo:
+        pool = Pool(min(workers, len(todo)), cache)
+        try:
+            with out.open("a") as f:
+                def write(rec, pool):
+                    f.write(json.dumps(rec) + "\n")
+                    f.flush()
+                    os.fsync(f.fileno())
+                    have[record_key(rec)] = rec
+                    if on_record is not None:
+                        on_record(rec, pool)
+
+                pool.run(todo, write)
+        finally:
+            pool.close()
+    return [have[ep.key] for ep in episodes]
+
+
+def log_of(records: list) -> dict:
+    """A jaxocc.metrics log (T, 1) of complete episodes, for `metrics.summarise`."""
+    cols = {k: [] for k in ("reward", "done", "collision", "success", "truncated", "speed", "accel")}
+    for rec in records:
+        n = rec["length"]
+        end = np.arange(n) == n - 1
+        cols["reward"] += rec["rewards"]
+        cols["speed"] += rec["speeds"]
+        cols["accel"] += rec["accels"]
+        cols["done"] += list(end)
+        for k in ("collision", "success", "truncated"):
+            cols[k] += list(end & rec[k])
+    return {k: np.asarray(v)[:, None] for k, v in cols.items()}

@@ -1,0 +1,240 @@
+"""The SUMO network of a scene, built by netconvert from plain XML generated from its `SceneLayout`.
+
+One source of truth: every length comes from the jaxocc layout, and the difficulty-dependent
+placements (the occluder, the barrier) from the same `jaxocc.actors` functions the JAX simulator
+uses. Coordinates are jaxocc's world frame (netconvert's offset normalisation is off), so a SUMO
+position is a jaxocc position.
+
+- Straight road (pedestrian crossing): two one-way edges per direction, split at the crosswalk
+  node C. The ego direction has a sidewalk lane (index 0) and the ego lane; the oncoming direction
+  a sidewalk and `lanes_left` lanes. The crossing is a SUMO <crossing> at C, `crosswalk_width`
+  wide. A footway (pedestrian-only edge) runs behind the occluder at the centre of the spawn band
+  and joins C, and an exit footway leaves C beyond the far sidewalk: persons walk footway ->
+  crossing -> exit footway. The occluder's parking space is in the additional file.
+- Curved road: one edge whose shape is the arc of the ego lane's centre line (1 m segments). The
+  barrier is a filled polygon (a 256-gon on the barrier's circle) in the additional file.
+
+Both roads start `LEAD_IN` m before s = 0 and end `RUN_OUT` m after the end of the road, so that
+lane position = s + LEAD_IN on the ego lane.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import pathlib
+import subprocess
+import tempfile
+
+import numpy as np
+
+from jaxocc import actors
+from jaxocc.scenes import N_DIFFICULTIES, SceneLayout
+from sumo_bridge.binaries import binary
+
+LEAD_IN = 30.0  # m of road before the ego's start
+RUN_OUT = 30.0  # m of road after road_length
+BARRIER_VERTICES = 256
+ARC_STEP = 1.0  # m between the points of the curved edge's shape
+EGO_EDGES_STRAIGHT = ("WC", "CE")
+EGO_EDGES_CURVED = ("R",)
+
+
+class NetworkBuildError(RuntimeError):
+    """netconvert failed, or the scene cannot be expressed as a SUMO network."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Network:
+    """A built scene: the files SUMO loads and the numbers the bridge needs to place actors."""
+
+    net_file: str
+    additional_file: str
+    scene: str
+    difficulty: int
+    ego_edges: tuple  # the ego's route
+    ego_lane: int  # the ego lane's index on each of ego_edges
+    occluder_space: tuple | None  # (x, y, angle_deg) of the occluder's front bumper, SUMO angle
+    footway: dict | None  # {"edge", "start_x", "centre_y", "width", "length", "exit_edge", "target_y",
+    #                        "exit_start_y"}: the persons' footway behind the occluder and exit
+
+
+def sumo_angle(yaw) -> float:
+    """SUMO's heading (degrees, 0 = north, clockwise) of a jaxocc yaw (rad, 0 = +x, anticlockwise)."""
+    return (90.0 - math.degrees(float(yaw))) % 360.0
+
+
+def _fmt(points) -> str:
+    return " ".join(f"{x:.3f},{y:.3f}" for x, y in points)
+
+
+def _lanes(sidewalk: float, width: float, n: int) -> str:
+    lanes = []
+    if sidewalk > 0:
+        lanes.append(f'<lane index="0" allow="pedestrian" width="{sidewalk:g}"/>')
+    first = len(lanes)
+    lanes += [f'<lane index="{first + i}" disallow="pedestrian" width="{width:g}"/>' for i in range(n)]
+    return "".join(lanes)
+
+
+def _straight(lay: SceneLayout, difficulty: int):
+    """Plain XML (nodes, edges, connections) and the placements of the pedestrian-crossing road."""
+    yb = lay.right_edge + lay.lane_width  # the ego lane's left border: where both directions meet
+    x0, x1 = -LEAD_IN, lay.road_length + RUN_OUT
+    side = lay.sidewalk_width
+    n_ego, n_on = 1 + (side > 0), lay.lanes_left + (side > 0)
+    nodes = [("W", x0, yb), ("E", x1, yb)]
+    pairs = [("W", "E")]
+    footway = None
+    extra_edges, connections = [], []
+    if lay.has_crosswalk:
+        cs = lay.crosswalk_s
+        nodes.append(("C", cs, yb))
+        pairs = [("W", "C"), ("C", "E")]
+        connections.append(f'<crossing node="C" edges="WC CW" priority="true" width="{lay.crosswalk_width:g}"/>')
+        # The spawn band behind the occluder (actors.sample_pedestrians): l = back - depth.
+        gap = float(actors.per_difficulty(lay.occluder_gap, difficulty))
+        back = lay.right_edge - gap - lay.occluder_width
+        d_lo, d_hi = lay.ped_spawn_depth_range
+        centre_y = back - 0.5 * (d_lo + d_hi)
+        width = (d_hi - d_lo) + 2 * lay.ped_radius
+        start_x = lay.occluder_end_s - lay.occluder_length - 5.0
+        exit_y = lay.left_edge + side + lay.ped_far_margin + 10.0
+        nodes += [("P", start_x, centre_y), ("N", cs, exit_y)]
+        shape = [(start_x, centre_y), (cs - 1.5, centre_y), (cs, centre_y + 1.5), (cs, yb)]
+        extra_edges += [
+            f'<edge id="PC" from="P" to="C" numLanes="1" speed="3" allow="pedestrian" '
+            f'width="{width:g}" spreadType="center" shape="{_fmt(shape)}"/>',
+            '<edge id="CN" from="C" to="N" numLanes="1" speed="3" allow="pedestrian" width="2" '
+            'spreadType="center"/>',
+        ]
+        footway = {"edge": "PC", "start_x": start_x, "centre_y": centre_y, "width": width,
+                   "exit_edge": "CN", "target_y": lay.left_edge + lay.ped_far_margin}
+    edges = []
+    for a, b in pairs:
+        for frm, to, n in ((a, b, n_ego), (b, a, n_on)):
+            edges.append(f'<edge id="{frm}{to}" from="{frm}" to="{to}" numLanes="{n}" '
+                         f'speed="{lay.speed_limit:g}" spreadType="right">'
+                         f'{_lanes(side, lay.lane_width, n - (side > 0))}</edge>')
+    occluder_space = None
+    if lay.has_occluder:
+        x, y, yaw, half_len, _ = (float(v) for v in actors.occluder_box(lay, difficulty))
+        occluder_space = (x + half_len * math.cos(yaw), y + half_len * math.sin(yaw), sumo_angle(yaw))
+    node_xml = "".join(f'<node id="{i}" x="{x:.3f}" y="{y:.3f}" type="priority"/>' for i, x, y in nodes)
+    return node_xml, "".join(edges + extra_edges), "".join(connections), footway, occluder_space
+
+
+def _curved(lay: SceneLayout):
+    if lay.lanes_left or lay.sidewalk_width or lay.has_crosswalk or lay.has_occluder:
+        raise NetworkBuildError("the SUMO builder supports a curved road of one lane with no sidewalk, "
+                                "crosswalk or occluder")
+    radius = lay.curve_radius
+    s = np.arange(-LEAD_IN, lay.road_length + RUN_OUT + 1e-9, ARC_STEP)
+    xy = [(radius * math.sin(v / radius), radius - radius * math.cos(v / radius)) for v in s]
+    nodes = f'<node id="A" x="{xy[0][0]:.3f}" y="{xy[0][1]:.3f}"/><node id="B" x="{xy[-1][0]:.3f}" y="{xy[-1][1]:.3f}"/>'
+    edge = (f'<edge id="R" from="A" to="B" numLanes="1" speed="{lay.speed_limit:g}" spreadType="center" '
+            f'width="{lay.lane_width:g}" shape="{_fmt(xy)}"/>')
+    return nodes, edge, "", None, None
+
+
+def _additional(lay: SceneLayout, difficulty: int, occluder_space, ego_edge: str, ego_lane: int) -> str:
+    parts = [
+        f'<vType id="ego" vClass="passenger" length="{lay.ego_length:g}" width="{lay.ego_width:g}" minGap="0"/>',
+        f'<vType id="stopped" vClass="passenger" length="{lay.vehicle_length:g}" width="{lay.vehicle_width:g}" '
+        'minGap="0"/>',
+    ]
+    if lay.has_occluder:
+        parts.append(f'<vType id="occluder" vClass="delivery" length="{lay.occluder_length:g}" '
+                     f'width="{lay.occluder_width:g}" minGap="0"/>')
+    if lay.n_pedestrians:
+        # Persons walk at the sampled speed (no deviation) and cross whatever comes (see the README).
+        parts.append(f'<vType id="walker" vClass="pedestrian" length="{2 * lay.ped_radius:g}" '
+                     f'width="{2 * lay.ped_radius:g}" speedDev="0" impatience="1" jmIgnoreFoeProb="1" '
+                     'jmIgnoreFoeSpeed="100"/>')
+    if occluder_space is not None:
+        x, y, angle = occluder_space
+        parts.append(
+            f'<parkingArea id="occluder" lane="{ego_edge}_{ego_lane}" startPos="{x - 20 + LEAD_IN:.2f}" '
+            f'endPos="{x - 1 + LEAD_IN:.2f}" roadsideCapacity="0"><space x="{x:.3f}" y="{y:.3f}" '
+            f'angle="{angle:.3f}" width="{lay.occluder_width:g}" length="{lay.occluder_length:g}"/></parkingArea>')
+    if lay.has_barrier:
+        centre, radius = actors.barrier_circle(lay, difficulty)
+        (cx, cy), radius = np.asarray(centre, np.float64), float(radius)
+        angles = np.arange(BARRIER_VERTICES) * 2 * math.pi / BARRIER_VERTICES
+        ring = [(cx + radius * math.cos(a), cy + radius * math.sin(a)) for a in angles]
+        parts.append(f'<poly id="barrier" type="barrier" color="0.6,0.4,0.2" fill="1" layer="1" '
+                     f'shape="{_fmt(ring + ring[:1])}"/>')
+    return "<additional>" + "".join(parts) + "</additional>\n"
+
+
+def default_cache() -> pathlib.Path:
+    """Where built networks are kept: $JAXOCC_SUMO_CACHE, else a folder in the temp dir."""
+    return pathlib.Path(os.environ.get("JAXOCC_SUMO_CACHE", pathlib.Path(tempfile.gettempdir()) / "jaxocc-sumo"))
+
+
+def build(layout: SceneLayout, difficulty: int, cache=None) -> Network:
+    """The network of `layout` at `difficulty` (1..5), built by netconvert or taken from the cache.
+
+    The cache key is a hash of the generated XML, so a changed layout is rebuilt. Files are
+    written atomically, so parallel workers may build the same network at once.
+    """
+    if not isinstance(difficulty, (int, np.integer)) or not 1 <= difficulty <= N_DIFFICULTIES:
+        raise ValueError(f"difficulty must be an int in 1..{N_DIFFICULTIES}, got {difficulty!r}")
+    difficulty = int(difficulty)
+    if layout.curved:
+        nodes, edges, cons, footway, occluder_space = _curved(layout)
+        ego_edges, ego_lane = EGO_EDGES_CURVED, 0
+    else:
+        nodes, edges, cons, footway, occluder_space = _straight(layout, difficulty)
+        ego_edges = EGO_EDGES_STRAIGHT if layout.has_crosswalk else ("WE",)
+        ego_lane = 1 if layout.sidewalk_width > 0 else 0
+    files = {
+        "nodes.nod.xml": f"<nodes>{nodes}</nodes>\n",
+        "edges.edg.xml": f"<edges>{edges}</edges>\n",
+        "connections.con.xml": f"<connections>{cons}</connections>\n",
+        "scene.add.xml": _additional(layout, difficulty, occluder_space, ego_edges[0], ego_lane),
+    }
+    key = hashlib.sha1(json.dumps(files, sort_keys=True).encode()).hexdigest()[:16]
+    folder = pathlib.Path(cache or default_cache()) / f"{layout.name}-d{difficulty}-{key}"
+    net_file, meta_file = folder / "scene.net.xml", folder / "network.json"
+    if not meta_file.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, text in files.items():
+            _write_atomic(folder / name, text)
+        tmp = folder / f"scene.net.xml.{os.getpid()}.tmp"
+        cmd = [binary("netconvert"), "--node-files", str(folder / "nodes.nod.xml"),
+               "--edge-files", str(folder / "edges.edg.xml"),
+               "--connection-files", str(folder / "connections.con.xml"),
+               "--output-file", str(tmp), "--offset.disable-normalization", "true",
+               "--no-turnarounds", "true", "--crossings.guess", "false", "--no-warnings", "true"]
+        if footway is not None:
+            cmd += ["--walkingareas", "true"]
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0 or not tmp.is_file():
+            raise NetworkBuildError(f"netconvert failed for {layout.name} (difficulty {difficulty}):\n"
+                                    f"{done.stdout}{done.stderr}")
+        os.replace(tmp, net_file)
+        if footway is not None:
+            net = _read(net_file)
+            footway = dict(footway, exit_start_y=net.getLane(footway["exit_edge"] + "_0").getShape()[0][1],
+                           length=net.getLane(footway["edge"] + "_0").getLength())
+        _write_atomic(meta_file, json.dumps({"footway": footway, "occluder_space": occluder_space}))
+    meta = json.loads(meta_file.read_text())
+    return Network(net_file=str(net_file), additional_file=str(folder / "scene.add.xml"), scene=layout.name,
+                   difficulty=difficulty, ego_edges=tuple(ego_edges), ego_lane=ego_lane,
+                   occluder_space=tuple(meta["occluder_space"]) if meta["occluder_space"] else None,
+                   footway=meta["footway"])
+
+
+def _read(net_file):
+    import sumolib
+
+    return sumolib.net.readNet(str(net_file))
+
+
+def _write_atomic(path: pathlib.Path, text: str) -> None:
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
