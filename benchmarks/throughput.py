@@ -1,6 +1,7 @@
 """Env-steps per second of the JAX simulator, side by side over batch sizes and host devices.
 
     python -m benchmarks.throughput [--batch-sizes 1 64 1024 4096] [--devices 1 2] [--out FILE]
+    python -m benchmarks.throughput --sumo [--sumo-steps 2000] [--workers 2]
 
 A step is a full auto-reset step (`jaxocc.AutoReset` under `jax.vmap`): ego motion on 10 sub-steps
 with collision checks, pedestrians, the reward, and the whole 4-channel observation (both OGM
@@ -12,6 +13,13 @@ over 2 XLA host devices (`--xla_force_host_platform_device_count=2`), each in it
 Two more figures follow, on one device: the same step when info["final_obs"] is used too (a
 learner needs it on truncation; otherwise XLA skips it), and a reference: 1024 envs taking a
 finite 720-beam LIDAR scan (`Env.scan`) and nothing else.
+
+With --sumo, the same run adds the SUMO figures and the JAX/SUMO ratios:
+- `SumoEnv` env-steps/s (a full step: 10 SUMO steps with moveToXY and our collision check, the
+  OGM ray-cast from SUMO's poses, the reward), in one process and in --workers processes at once,
+  with constant actions (v_f = 8 m/s) and a SUMO reload per episode;
+- raw libsumo transitions/s of the same scene: the same reload and actors per episode, then
+  10 x (moveToXY of the ego, simulationStep) per 1 s transition, no OGM and no collision check.
 """
 from __future__ import annotations
 
@@ -117,6 +125,76 @@ def worker(args) -> dict:
     return results
 
 
+def sumo_env_rate(scene: str, steps: int) -> float:
+    """SumoEnv env-steps/s over `steps` steps (after one untimed episode that compiles)."""
+    import numpy as np
+
+    from sumo_bridge.env import SumoEnv
+
+    action = np.array([8.0, 0.0], np.float32)
+    with SumoEnv(scene, difficulty=5) as env:
+        env.reset(seed=0)
+        while not any(env.step(action)[2:4]):
+            pass
+        done_steps, episode = 0, 1
+        start = time.perf_counter()
+        while done_steps < steps:
+            env.reset(seed=episode)
+            episode += 1
+            while True:
+                done_steps += 1
+                if any(env.step(action)[2:4]):
+                    break
+        return done_steps / (time.perf_counter() - start)
+
+
+def raw_libsumo_rate(scene: str, transitions: int, per_episode: int = 30) -> float:
+    """Raw libsumo transitions/s of `scene`: reload and actors per episode, 10 SUMO steps each."""
+    from jaxocc.dynamics import EgoState
+    from sumo_bridge.env import SumoEnv
+
+    with SumoEnv(scene, difficulty=5) as env:
+        n_sub, h = env.params.dynamics.n_substeps, env.step_length
+        scenes = [env.sample_scene(seed) for seed in range(transitions // per_episode + 2)]
+        count, start = 0, time.perf_counter()
+        for scene_state in scenes:
+            env.start_episode(scene=scene_state)
+            s = 0.0
+            for _ in range(per_episode):
+                for _ in range(n_sub):
+                    s += 8.0 * h
+                    env.move_ego(EgoState(s=s, l=0.0, v=8.0, heading=0.0))
+                    env.traci.simulationStep()
+                count += 1
+                if count >= transitions:
+                    return count / (time.perf_counter() - start)
+        return count / (time.perf_counter() - start)
+
+
+def _sumo_worker(job):
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    scene, steps = job
+    start = time.perf_counter()
+    rate = sumo_env_rate(scene, steps)
+    return steps, rate, time.perf_counter() - start
+
+
+def sumo_figures(scenes, steps: int, workers: int) -> dict:
+    """SumoEnv rates (one process; `workers` processes at once) and raw libsumo rates per scene."""
+    import multiprocessing as mp
+
+    out = {}
+    for scene in scenes:
+        row = {"sumo_env_1_process": sumo_env_rate(scene, steps),
+               "raw_libsumo_transitions": raw_libsumo_rate(scene, steps)}
+        with mp.get_context("spawn").Pool(workers) as pool:
+            results = pool.map(_sumo_worker, [(scene, steps)] * workers)
+        # Steady-state rates of processes running at once add up.
+        row[f"sumo_env_{workers}_processes"] = sum(rate for _, rate, _ in results)
+        out[scene] = row
+    return out
+
+
 def run_with_devices(n: int, argv) -> dict:
     env = dict(os.environ)
     env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={n}").strip()
@@ -135,10 +213,15 @@ def main(argv=None):
     parser.add_argument("--steps", type=int, default=32, help="scan length per timed call (at least)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
+    parser.add_argument("--sumo", action="store_true", help="add the SumoEnv and raw libsumo figures")
+    parser.add_argument("--sumo-steps", type=int, default=2000, help="timed env steps per SUMO figure")
+    parser.add_argument("--workers", type=int, default=2, help="SumoEnv processes for the parallel figure")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if min(args.batch_sizes) <= 0 or min(args.devices) <= 0 or args.steps <= 0 or args.repeats <= 0:
         parser.error("batch sizes, devices, steps and repeats must be > 0")
+    if args.sumo_steps <= 0 or args.workers <= 0:
+        parser.error("--sumo-steps and --workers must be > 0")
     if args.worker:
         print(json.dumps(worker(args)))
         return None
@@ -178,6 +261,19 @@ def main(argv=None):
               + ", ".join(f"{s} B={b} {v:,.0f}/s" for s, row in fin.items() for b, v in row.items()))
     report["best_env_steps_per_s"] = best
     print("best: " + ", ".join(f"{s} {v:,.0f} env-steps/s" for s, v in best.items()))
+    if args.sumo:
+        sumo = sumo_figures(args.scenes, args.sumo_steps, args.workers)
+        report["sumo"] = sumo
+        report["ratios"] = {}
+        for scene, row in sumo.items():
+            ratios = {"jax_over_sumo_env_1_process": best[scene] / row["sumo_env_1_process"],
+                      "jax_over_raw_libsumo": best[scene] / row["raw_libsumo_transitions"]}
+            report["ratios"][scene] = ratios
+            print(f"{scene:20s} SumoEnv {row['sumo_env_1_process']:,.0f} steps/s (1 process), "
+                  f"{row[f'sumo_env_{args.workers}_processes']:,.0f} ({args.workers} processes); raw libsumo "
+                  f"{row['raw_libsumo_transitions']:,.0f} transitions/s; JAX/SumoEnv "
+                  f"{ratios['jax_over_sumo_env_1_process']:,.0f}x (goal 200x), JAX/raw libsumo "
+                  f"{ratios['jax_over_raw_libsumo']:,.0f}x (goal 40x)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2))
     print(f"wrote {args.out}")

@@ -149,6 +149,14 @@ class SumoEnv:
     def reset(self, seed: int = 0, key=None, scene=None):
         """A new episode: (obs (size, size, 4) float32, info). The scene is sampled from `seed`
         (or `key`) by the JAX env, or given as a jaxocc EnvState (`scene`)."""
+        scene = self.start_episode(seed, key, scene)
+        self._ego = scene.ego
+        obs, self._state = self._observe(self._sensed(scene), True)
+        return np.asarray(obs), {"sumo_time": self.traci.simulation.getTime()}
+
+    def start_episode(self, seed: int = 0, key=None, scene=None):
+        """(Re)load SUMO and place the episode's actors, up to its t = 0; returns the jaxocc
+        scene (EnvState). No observation is made (`reset` makes it)."""
         scene = self.sample_scene(seed, key) if scene is None else scene
         self._load(int(seed))
         t = self.traci
@@ -161,10 +169,9 @@ class SumoEnv:
             if lay.has_stopped_vehicle and bool(scene.box_on[-1]):
                 x, y, yaw = (float(v) for v in scene.boxes[-1, :3])
                 pos = float(road.world_to_frenet(x, y, yaw, lay)[0]) + network.LEAD_IN + 0.5 * lay.vehicle_length
-                edge = net.ego_edges[0]
                 t.vehicle.add(STOPPED, "ego_route", typeID=STOPPED, depart="now", departPos="stop",
                               departSpeed="0", departLane=str(net.ego_lane))
-                t.vehicle.setStop(STOPPED, edge, pos=pos, laneIndex=net.ego_lane, duration=FOREVER)
+                t.vehicle.setStop(STOPPED, net.ego_edges[0], pos=pos, laneIndex=net.ego_lane, duration=FOREVER)
             t.vehicle.add(EGO, "ego_route", typeID=EGO, depart="now",
                           departPos=f"{network.LEAD_IN + 0.5 * lay.ego_length:.3f}", departSpeed="0",
                           departLane=str(net.ego_lane))
@@ -173,7 +180,7 @@ class SumoEnv:
             t.vehicle.setSpeedMode(EGO, 0)
             t.vehicle.setLaneChangeMode(EGO, 0)
             t.simulationStep()
-            self._move_ego(scene.ego)
+            self.move_ego(scene.ego)
             t.simulationStep()
             if EGO not in t.vehicle.getIDList():
                 raise SumoError("SUMO did not insert the ego vehicle")
@@ -184,11 +191,8 @@ class SumoEnv:
             raise
         except Exception as e:
             raise SumoError(f"SUMO failed while setting up the episode: {e}.{self._sumo_said()}") from e
-        self._ego = scene.ego
         self._state = scene
-        state = self._sensed(scene)
-        obs, self._state = self._observe(state, True)
-        return np.asarray(obs), {"sumo_time": t.simulation.getTime()}
+        return scene
 
     def _add_pedestrians(self, scene) -> None:
         if not self.layout.n_pedestrians:
@@ -214,13 +218,18 @@ class SumoEnv:
         if len(ring) > 1 and np.allclose(ring[0], ring[-1]):
             ring = ring[:-1]
         centre = ring.mean(axis=0)
-        return centre, float(np.linalg.norm(ring - centre, axis=1).mean())
+        return centre.astype(np.float32), np.float32(np.linalg.norm(ring - centre, axis=1).mean())
 
-    def _move_ego(self, ego: EgoState) -> None:
+    def move_ego(self, ego: EgoState) -> None:
+        """Place SUMO's ego at jaxocc pose `ego` (takes effect at the next SUMO step)."""
         lay = self.layout
-        x, y, yaw = (float(v) for v in road.frenet_to_world(ego.s, ego.l, lay))
-        yaw += float(ego.heading)
-        half = 0.5 * lay.ego_length
+        s, l, heading = float(ego.s), float(ego.l), float(ego.heading)
+        if lay.curved:  # road.frenet_to_world, in plain floats (this runs on every SUMO step)
+            r, lane_yaw = lay.curve_radius - l, s / lay.curve_radius
+            x, y = r * math.sin(lane_yaw), lay.curve_radius - r * math.cos(lane_yaw)
+        else:
+            x, y, lane_yaw = s, l, 0.0
+        yaw, half = lane_yaw + heading, 0.5 * lay.ego_length
         self.traci.vehicle.moveToXY(EGO, "", -1, x + half * math.cos(yaw), y + half * math.sin(yaw),
                                     angle=network.sumo_angle(yaw), keepRoute=2)
 
@@ -233,10 +242,17 @@ class SumoEnv:
 
     def sensed_ego(self, v) -> EgoState:
         """The ego as SUMO reports it (Frenet pose from its position and angle), at speed v."""
-        box = self._vehicle_box(EGO)
-        s, l, heading = road.world_to_frenet(box[0], box[1], box[2], self.layout)
-        f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
-        return EgoState(s=f32(s), l=f32(l), v=f32(v), heading=f32(heading))
+        x, y, yaw = (float(c) for c in self._vehicle_box(EGO)[:3])
+        lay = self.layout
+        if lay.curved:  # road.world_to_frenet, in plain floats
+            radius = lay.curve_radius
+            s = radius * math.atan2(x, radius - y)
+            l, heading = radius - math.hypot(x, y - radius), yaw - s / radius
+        else:
+            s, l, heading = x, y, yaw
+        heading = (heading + math.pi) % (2 * math.pi) - math.pi
+        f32 = np.float32
+        return EgoState(s=f32(s), l=f32(l), v=np.asarray(v, np.float32), heading=f32(heading))
 
     def _sensed(self, state):
         """`state` with every actor's pose replaced by what SUMO reports now."""
@@ -247,9 +263,9 @@ class SumoEnv:
             i = int(pid[3:])
             centres[i], present[i] = t.person.getPosition(pid), True
         wp = np.repeat(centres[:, None], 3, axis=1)
-        peds = Pedestrians(waypoints=jnp.asarray(wp), t0=jnp.asarray(np.where(present, 0.0, FOREVER), jnp.float32),
-                           speed=jnp.zeros((n,), jnp.float32))
-        boxes, box_on = np.asarray(state.boxes).copy(), np.asarray(state.box_on).copy()
+        peds = Pedestrians(waypoints=wp, t0=np.where(present, 0.0, FOREVER).astype(np.float32),
+                           speed=np.zeros((n,), np.float32))
+        boxes, box_on = np.array(state.boxes, np.float32), np.array(state.box_on, bool)
         k = 0
         if lay.has_occluder:
             boxes[k], box_on[k] = self._vehicle_box(OCCLUDER), True
@@ -259,11 +275,10 @@ class SumoEnv:
             if on:
                 boxes[k] = self._vehicle_box(STOPPED)
             box_on[k] = on
-        out = state.replace(ego=self.sensed_ego(state.ego.v), peds=peds, boxes=jnp.asarray(boxes),
-                            box_on=jnp.asarray(box_on), t=jnp.zeros((), jnp.int32))
+        out = state.replace(ego=self.sensed_ego(state.ego.v), peds=peds, boxes=boxes, box_on=box_on,
+                            t=np.zeros((), np.int32))
         if self._barrier is not None:
-            out = out.replace(barrier_centre=jnp.asarray(self._barrier[0], jnp.float32),
-                              barrier_radius=jnp.asarray(self._barrier[1], jnp.float32))
+            out = out.replace(barrier_centre=self._barrier[0], barrier_radius=self._barrier[1])
         return out
 
     def _sumo_collision(self) -> bool:
@@ -287,7 +302,7 @@ class SumoEnv:
         try:
             for _ in range(dyn.n_substeps):
                 ego = self._substep(ego, action)
-                self._move_ego(ego)
+                self.move_ego(ego)
                 self.traci.simulationStep()
                 sensed = self._sensed(prev.replace(ego=ego))
                 sumo_collision |= self._sumo_collision()
