@@ -148,6 +148,16 @@ def read_records(path) -> list:
     return out
 
 
+def _drop_torn_tail(path: pathlib.Path) -> None:
+    """Cut a last line without its newline (a writer killed mid-line), so appends stay whole lines."""
+    if not path.is_file():
+        return
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with path.open("r+b") as f:
+            f.truncate(data.rfind(b"\n") + 1)
+
+
 def record_key(rec: dict) -> tuple:
     return (rec["name"], rec["scene"], rec["difficulty"], rec["seed"], rec["episode"])
 
@@ -272,6 +282,7 @@ def run(episodes: list, out, workers: int = 2, cache=None, on_record=None) -> li
     """
     out = pathlib.Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    _drop_torn_tail(out)
     have = {record_key(r): r for r in read_records(out)}
     todo = [ep for ep in episodes if ep.key not in have]
     if todo:
