@@ -1,11 +1,11 @@
 """The paper's Table 1 in real SUMO, beside the same episodes in the JAX simulator.
 
     python -m benchmarks.eval_sumo [--agents fixed aware qr-dqn ...] [--policy NAME=PATH ...]
-        [--scenes curved_road pedestrian_crossing] [--episodes 40] [--seeds 1] [--seed 0]
+        [--scenes curved_road pedestrian_crossing] [--episodes 60] [--seeds 1] [--seed 0]
         [--workers 2] [--difficulty 5] [--checkpoints checkpoints] [--out benchmarks/results/sumo]
 
 With no arguments: the three planners and every shipped agent (CHECKPOINTS/SCENE/AGENT/
-policy-seed0.msgpack) in both scenes, 40 episodes each at difficulty 5, over 2 SUMO worker
+policy-seed0.msgpack) in both scenes, 60 episodes each at difficulty 5, over 2 SUMO worker
 processes. Each episode's scene is drawn by the JAX env from (seed, episode), run in SUMO
 (`sumo_bridge.SumoEnv`) and, for the comparison, replayed in the JAX simulator.
 
@@ -26,7 +26,7 @@ from jaxocc import metrics
 from jaxocc.table import AGENTS, DEFAULT_CHECKPOINTS, METRICS, PLANNERS, SCENES, policy_path
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results/sumo")
-DEFAULT_EPISODES = 40
+DEFAULT_EPISODES = 60
 
 
 def policies_for(args) -> dict:

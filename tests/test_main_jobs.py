@@ -49,3 +49,37 @@ def test_throughput_benchmark_writes_json(tmp_path):
         assert report["env_steps_per_s"][devices]["curved_road"]["2"] > 0
     assert report["reference_scan_720_beams_per_s"]["curved_road"] > 0
     assert "best:" in done.stdout
+
+
+@pytest.mark.slow
+def test_main_job_eval_sumo_covers_every_planner_and_shipped_agent(tmp_path):
+    """The README's first command, on 2 episodes: every planner and every shipped policy, both scenes."""
+    import pathlib
+
+    done = subprocess.run([sys.executable, "-m", "benchmarks.eval_sumo", "--episodes", "2", "--out", str(tmp_path),
+                           "--no-progress"], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    table = json.loads((tmp_path / "table1_sumo.json").read_text())["table"]
+    for scene in ("pedestrian_crossing", "curved_road"):
+        shipped = {p.parent.name for p in pathlib.Path("checkpoints", scene).glob("*/policy-seed0.msgpack")}
+        assert set(table[scene]) == {"fixed", "naive", "aware"} | shipped
+        for row in table[scene].values():
+            assert row["episodes"] == 2
+    assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == sum(len(t) * 2 for t in table.values())
+
+
+@pytest.mark.slow
+def test_throughput_benchmark_adds_the_sumo_figures(tmp_path):
+    out = tmp_path / "throughput.json"
+    cmd = [sys.executable, "-m", "benchmarks.throughput", "--scenes", "curved_road", "--batch-sizes", "64",
+           "--devices", "1", "--steps", "2", "--repeats", "1", "--sumo", "--sumo-steps", "40", "--workers", "2",
+           "--out", str(out)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(out.read_text())
+    row = report["sumo"]["curved_road"]
+    assert row["sumo_env_1_process"] > 0 and row["sumo_env_2_processes"] > 0 and row["raw_libsumo_transitions"] > 0
+    ratios = report["ratios"]["curved_road"]
+    assert ratios["jax_over_sumo_env_1_process"] == pytest.approx(
+        report["best_env_steps_per_s"]["curved_road"] / row["sumo_env_1_process"])
+    assert "JAX/SumoEnv" in done.stdout
