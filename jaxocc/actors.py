@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxocc import road
+from jaxocc import geometry, road
 from jaxocc.scenes import SceneLayout
 
 
@@ -76,8 +76,9 @@ def sample_pedestrians(key, layout: SceneLayout, difficulty) -> Pedestrians:
 def pedestrian_positions(peds: Pedestrians, t):
     """Centres (n, 2) and presence (n,) bool of the pedestrians at time t (s)."""
     p0, p1, p2 = peds.waypoints[:, 0], peds.waypoints[:, 1], peds.waypoints[:, 2]
-    len1 = jnp.linalg.norm(p1 - p0, axis=-1)
-    len2 = jnp.linalg.norm(p2 - p1, axis=-1)
+    # safe_norm: a pedestrian whose legs have zero length (it stands still) keeps finite gradients.
+    len1 = geometry.safe_norm(*(p1 - p0).T)
+    len2 = geometry.safe_norm(*(p2 - p1).T)
     u = jnp.clip(peds.speed * (t - peds.t0), 0.0, len1 + len2)
     f1 = jnp.clip(u / jnp.maximum(len1, 1e-6), 0.0, 1.0)
     f2 = jnp.clip((u - len1) / jnp.maximum(len2, 1e-6), 0.0, 1.0)

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from jaxocc import actors, dynamics, fusion, geometry, ogm, reward, road
+from jaxocc import actors, dynamics, fusion, geometry, ogm, reward, road, smooth
 from jaxocc.dynamics import DynamicsParams, EgoState
 from jaxocc.ogm import GridParams
 from jaxocc.scenes import N_DIFFICULTIES, SceneLayout, get_layout
@@ -35,6 +35,10 @@ class EnvParams:
     difficulty: Any = 1  # 1..5; a traced value outside the range is clipped
     max_steps: Any = 30  # time limit (steps); reaching it truncates the episode
     speed_scale: float = 20.0  # speed channel = v / speed_scale
+    # The smooth mode (jaxocc.smooth): collisions, visibility and occupancy relaxed with this
+    # temperature (m); the step carries a collision probability instead of ending the episode.
+    smooth: bool = struct.field(pytree_node=False, default=False)
+    temperature: Any = 0.0
 
     def validate(self) -> "EnvParams":
         """Raise ValueError on a bad concrete value; return self. Traced values are not checked."""
@@ -49,6 +53,12 @@ class EnvParams:
             raise ValueError(f"max_steps must be > 0, got {m!r}")
         if self.layout.has_crosswalk and self.layout.curved:
             raise ValueError("a crosswalk is only supported on a straight road")
+        temp = self.temperature
+        if not isinstance(temp, jax.core.Tracer):
+            if not float(np.min(temp)) >= 0:
+                raise ValueError(f"temperature must be >= 0 (m; 0 is the hard simulator), got {temp!r}")
+            if not self.smooth and float(np.max(temp)) != 0:
+                raise ValueError("a temperature only applies in the smooth mode: pass smooth=True")
         dyn = self.dynamics
         if dyn.n_substeps <= 0:
             raise ValueError(f"n_substeps must be > 0, got {dyn.n_substeps!r}")
@@ -99,6 +109,8 @@ class Env:
         """EnvParams for this scene, validated. `fields` override EnvParams fields by name."""
         v_lim = self.layout.speed_limit
         dyn = fields.pop("dynamics", DynamicsParams(v_f_range=(-6.0, v_lim + 5.0)))
+        if "temperature" in fields and "smooth" not in fields and not isinstance(fields["temperature"], jax.core.Tracer):
+            fields["smooth"] = float(np.max(fields["temperature"])) > 0
         params = EnvParams(
             layout=fields.pop("layout", self.layout),
             grid=grid if grid is not None else GridParams(),
@@ -195,28 +207,32 @@ class Env:
         t_start = state.t.astype(jnp.float32) * dyn.step_seconds
 
         def body(carry, k):
-            ego, hit = carry
+            ego, survival = carry
             new = dynamics.substep(ego, action, dyn)
-            collide = self.collides(state, new, t_start + (k + 1) * h, params)
-            # Freeze the ego at the first sub-step in collision.
-            ego = jax.tree.map(lambda a, b: jnp.where(hit, a, b), ego, new)
-            return (ego, hit | collide), None
+            p = self.collision_probability(state, new, t_start + (k + 1) * h, params)
+            # Freeze the ego once it has surely collided (the hard mode's first colliding sub-step).
+            ego = jax.tree.map(lambda a, b: jnp.where(survival <= 0.0, a, b), ego, new)
+            return (ego, survival * (1.0 - p)), None
 
-        (ego, collision), _ = jax.lax.scan(
-            body, (state.ego, jnp.array(False)), jnp.arange(dyn.n_substeps)
+        (ego, survival), _ = jax.lax.scan(
+            body, (state.ego, jnp.ones((), jnp.float32)), jnp.arange(dyn.n_substeps)
         )
+        p_collision = 1.0 - survival
+        collision = survival <= 0.0
         accel = (ego.v - state.ego.v) / dyn.step_seconds
         success = (ego.s >= lay.road_length) & ~collision
         terminated = collision | success
         t = state.t + 1
         truncated = (t >= params.max_steps) & ~terminated
-        r = reward.reward(ego.v, accel, ego.l, collision, lay.speed_limit)
+        # The expected reward: 0 on collision, so the hard mode's reward where p is 0 or 1.
+        r = survival * reward.reward(ego.v, accel, ego.l, False, lay.speed_limit)
         info = {
             "speed": ego.v,
             "accel": accel,
             "lateral_offset": ego.l,
             "progress": ego.s,
             "collision": collision,
+            "collision_prob": p_collision,  # 0 or 1 but in the smooth mode
             "success": success,
             "terminated": terminated,
             "truncated": truncated,
@@ -258,6 +274,16 @@ class Env:
             hit = hit | jnp.any(obs.box_on & overlap)
         return hit
 
+    def collision_probability(self, state: EnvState, ego: EgoState, t, params: EnvParams):
+        """P(collision) of the ego at `ego` at time t: 0 or 1 (`collides`), or in the smooth mode
+        with temperature > 0, the soft overlap (`jaxocc.smooth`)."""
+        hard = self.collides(state, ego, t, params).astype(jnp.float32)
+        if not params.smooth:
+            return hard
+        soft = smooth.collision_probability(self.ego_box(ego, params), self.obstacles(state, t, params),
+                                            params.temperature)
+        return jnp.where(params.temperature > 0, soft, hard)
+
     def sensed_obstacles(self, state: EnvState, params: EnvParams) -> ogm.Obstacles:
         """The obstacles at state.t in the LIDAR (ego) frame."""
         box = self.ego_box(state.ego, params)
@@ -265,21 +291,36 @@ class Env:
         return self.obstacles(state, t, params).in_frame(box[0], box[1], box[2])
 
     def perceive(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
-        """The OGM (size, size) seen from the ego at state.t."""
-        return ogm.occupancy_grid(self.sensed_obstacles(state, params), params.grid)
+        """The OGM (size, size) seen from the ego at state.t; in the smooth mode with temperature
+        > 0, P(occupied) + 0.5 P(free-not, unknown) per cell (`jaxocc.smooth`)."""
+        obstacles = self.sensed_obstacles(state, params)
+        hard = ogm.occupancy_grid(obstacles, params.grid)
+        if not params.smooth:
+            return hard
+        cells = ogm.cell_geometry(params.grid)
+        x, y = jnp.asarray(cells.x), jnp.asarray(cells.y)
+        temp = params.temperature
+        out_of_range = (cells.r_centre > params.grid.max_range).astype(jnp.float32)
+        unknown = smooth.soft_or(jnp.stack([smooth.hidden_probability(x, y, obstacles, temp), out_of_range]))
+        occupied = smooth.occupancy_probability(x, y, obstacles, params.grid.resolution, temp)
+        soft = occupied * ogm.OCCUPIED + (1.0 - occupied) * unknown * ogm.UNKNOWN
+        return jnp.where(temp > 0, soft, hard)
 
     def scan(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
         """A LIDAR scan (n_beams,) from the ego at state.t: hit distances, inf where none."""
         return ogm.scan(self.sensed_obstacles(state, params), params.grid.n_beams, params.grid.max_range)
 
     def road_channel(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
-        """Road raster (size, size) in the ego frame."""
+        """Road raster (size, size) in the ego frame (soft in the smooth mode, `jaxocc.smooth`)."""
         cells = ogm.cell_geometry(params.grid)
         box = self.ego_box(state.ego, params)
         (pose,) = fusion.materialise(jnp.stack([box[0], box[1], jnp.cos(box[2]), jnp.sin(box[2])]))
         x = pose[0] + pose[2] * cells.x - pose[3] * cells.y
         y = pose[1] + pose[3] * cells.x + pose[2] * cells.y
-        return road.road_raster(x, y, params.layout)
+        hard = road.road_raster(x, y, params.layout)
+        if not params.smooth:
+            return hard
+        return jnp.where(params.temperature > 0, smooth.road_raster(x, y, params.layout, params.temperature), hard)
 
     def check_params(self, params: EnvParams) -> EnvParams:
         """`params`, validated and checked to be EnvParams of this scene (else a clear error)."""

@@ -11,6 +11,12 @@ import jax.numpy as jnp
 _EPS = 1e-9
 
 
+def safe_norm(x, y, tiny=1e-6):
+    """sqrt(x^2 + y^2), with a finite gradient (0) at the origin."""
+    sq = x * x + y * y
+    return jnp.where(sq > tiny * tiny, jnp.sqrt(jnp.maximum(sq, tiny * tiny)), 0.0)
+
+
 def to_frame(x, y, ox, oy, yaw):
     """World points (x, y) in the frame with origin (ox, oy) and heading yaw."""
     c, s = jnp.cos(yaw), jnp.sin(yaw)

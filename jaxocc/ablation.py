@@ -1,0 +1,129 @@
+"""Differentiable ablations: named scene parameters, and the smooth return of a rollout.
+
+    env = jaxocc.make("pedestrian_crossing")
+    params = env.make_params(difficulty=5, smooth=True, temperature=0.2)
+    values = default_values(params)                         # {"occluder_gap": 0.3, ...}
+    f = lambda v: smooth_return(env, with_values(params, v), key, act, steps=12)[0]
+    grads = jax.grad(f)(values)                             # d(return) / d(each parameter)
+
+A scene parameter is one continuous number of the `SceneLayout`: the occluder's gap to the road
+and the barrier's gap at the params' difficulty, the curve radius, and the pedestrians' speed,
+spawn time and spawn depth behind the occluder (each of these last three set to one value for all
+pedestrians, in place of its sampling range). `PARAMETERS` gives each one's valid range;
+`project` clips values into it.
+
+The smooth return of a rollout of fixed length is sum_t gamma^t alive_t r_t, where alive_t is the
+probability of no collision before step t (alive_{t+1} = alive_t (1 - p_collision_t)) and r_t the
+step's expected reward; reaching the end of the road or the time limit ends it (a hard mask).
+"""
+from __future__ import annotations
+
+from typing import Callable, Dict
+
+import jax
+import jax.numpy as jnp
+
+# name -> (scenes it applies to, valid range)
+PARAMETERS = {
+    "occluder_gap": (("pedestrian_crossing",), (0.3, 4.0)),  # m, right road edge to the occluder
+    "ped_speed": (("pedestrian_crossing",), (0.5, 2.5)),  # m/s
+    "ped_spawn_time": (("pedestrian_crossing",), (0.0, 8.0)),  # s
+    "ped_spawn_depth": (("pedestrian_crossing",), (0.5, 3.0)),  # m behind the occluder's far side
+    "barrier_gap": (("curved_road",), (0.5, 6.0)),  # m, inner road edge to the barrier
+    "curve_radius": (("curved_road",), (40.0, 120.0)),  # m, of the ego lane's centre line
+}
+
+
+def names(scene: str) -> tuple:
+    """The scene parameters of `scene`."""
+    return tuple(n for n, (scenes, _) in PARAMETERS.items() if scene in scenes)
+
+
+def _difficulty(params) -> int:
+    d = params.difficulty
+    if isinstance(d, jax.core.Tracer):
+        raise ValueError("scene parameters need a concrete difficulty")
+    return int(d)
+
+
+def default_values(params) -> Dict[str, jnp.ndarray]:
+    """The default scene's values: the difficulty's gaps, the layout's radius, mid-range otherwise."""
+    lay, d = params.layout, _difficulty(params)
+    mid = lambda r: 0.5 * (r[0] + r[1])  # noqa: E731
+    values = {"occluder_gap": lay.occluder_gap[d - 1], "ped_speed": mid(lay.ped_speed_range),
+              "ped_spawn_time": mid(lay.ped_spawn_time_range), "ped_spawn_depth": mid(lay.ped_spawn_depth_range),
+              "barrier_gap": lay.barrier_gap[d - 1], "curve_radius": lay.curve_radius}
+    return {n: jnp.asarray(values[n], jnp.float32) for n in names(lay.name)}
+
+
+def project(values: Dict[str, jnp.ndarray]) -> Dict[str, jnp.ndarray]:
+    """The values clipped into their valid ranges; an unknown name raises ValueError."""
+    out = {}
+    for name, value in values.items():
+        if name not in PARAMETERS:
+            raise ValueError(f"unknown scene parameter {name!r}; valid: {', '.join(PARAMETERS)}")
+        lo, hi = PARAMETERS[name][1]
+        out[name] = jnp.clip(value, lo, hi)
+    return out
+
+
+def with_values(params, values: Dict[str, jnp.ndarray]):
+    """`params` with the scene parameters set (values may be traced); raises ValueError for a
+    parameter of another scene or an unknown name."""
+    lay, d = params.layout, _difficulty(params)
+    valid = names(lay.name)
+    for name in values:
+        if name not in valid:
+            raise ValueError(f"{name!r} is not a parameter of {lay.name!r}; valid: {', '.join(valid)}")
+
+    def set_at(seq, value):
+        return tuple(value if i == d - 1 else s for i, s in enumerate(seq))
+
+    fields = {}
+    for name, value in values.items():
+        if name in ("occluder_gap", "barrier_gap"):
+            fields[name] = set_at(getattr(lay, name), value)
+        elif name == "curve_radius":
+            fields[name] = value
+        else:
+            fields[{"ped_speed": "ped_speed_range", "ped_spawn_time": "ped_spawn_time_range",
+                    "ped_spawn_depth": "ped_spawn_depth_range"}[name]] = (value, value)
+    return params.replace(layout=lay.replace(**fields))
+
+
+def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0):
+    """(return, survival) of a `steps`-step rollout from env.reset(key, params).
+
+    `policy` is act(obs (size, size, 4)) -> (2,) or a fixed action sequence (steps, 2). The return
+    is sum_t gamma^t alive_t r_t and survival the final alive (see the module doc). With the hard
+    simulator (or the smooth mode at temperature 0) it is the hard return, cut at the episode's end.
+    """
+    obs, state = env.reset(key, params)
+    actions = None if callable(policy) else jnp.asarray(policy, jnp.float32)
+    if actions is not None and actions.shape != (steps, 2):
+        raise ValueError(f"an action sequence must have shape ({steps}, 2), got {actions.shape}")
+    xs = actions if actions is not None else jnp.zeros((steps, 2))
+
+    def body(carry, a):
+        obs, state, alive, ret, discount = carry
+        action = policy(obs) if actions is None else a
+        obs, state, r, _, info = env.step(None, state, action, params)
+        ret = ret + discount * alive * r
+        ended = (info["success"] | info["truncated"]).astype(jnp.float32)
+        alive = alive * (1.0 - info["collision_prob"]) * (1.0 - ended)
+        return (obs, state, alive, ret, discount * gamma), None
+
+    one, zero = jnp.ones((), jnp.float32), jnp.zeros((), jnp.float32)
+    (_, _, alive, ret, _), _ = jax.lax.scan(body, (obs, state, one, zero, one), xs)
+    return ret, alive
+
+
+def sensitivity(env, params, key, policy: Callable, steps: int, values=None, gamma: float = 1.0):
+    """(return, survival, d return / d values, d survival / d values) at `values` (default scene)."""
+    values = default_values(params) if values is None else values
+
+    def f(v):
+        return smooth_return(env, with_values(params, v), key, policy, steps, gamma)
+
+    (ret, surv), (d_ret, d_surv) = jax.jit(lambda v: (f(v), jax.jacrev(f)(v)))(values)
+    return ret, surv, d_ret, d_surv
