@@ -7,14 +7,15 @@
     grads = jax.grad(f)(values)                             # d(return) / d(each parameter)
 
 A scene parameter is one continuous number of the `SceneLayout`: the occluder's gap to the road
-and the barrier's gap at the params' difficulty, the curve radius, and the pedestrians' speed,
-spawn time and spawn depth behind the occluder (each of these last three set to one value for all
-pedestrians, in place of its sampling range). `PARAMETERS` gives each one's valid range;
-`project` clips values into it.
+and the barrier's gap at the params' difficulty, the curve radius, and the centres of the
+pedestrians' speed, spawn-time and spawn-depth ranges (each range keeps its width: the episode's
+pedestrians are drawn around the centre as before, so one key gives one set of draws that the
+centre shifts). `PARAMETERS` gives each one's valid range; `project` clips values into it.
 
 The smooth return of a rollout of fixed length is sum_t gamma^t alive_t r_t, where alive_t is the
 probability of no collision before step t (alive_{t+1} = alive_t (1 - p_collision_t)) and r_t the
 step's expected reward; reaching the end of the road or the time limit ends it (a hard mask).
+The survival is the probability that the episode ends without a collision.
 """
 from __future__ import annotations
 
@@ -26,9 +27,9 @@ import jax.numpy as jnp
 # name -> (scenes it applies to, valid range)
 PARAMETERS = {
     "occluder_gap": (("pedestrian_crossing",), (0.3, 4.0)),  # m, right road edge to the occluder
-    "ped_speed": (("pedestrian_crossing",), (0.5, 2.5)),  # m/s
-    "ped_spawn_time": (("pedestrian_crossing",), (0.0, 8.0)),  # s
-    "ped_spawn_depth": (("pedestrian_crossing",), (0.5, 3.0)),  # m behind the occluder's far side
+    "ped_speed": (("pedestrian_crossing",), (1.0, 2.5)),  # m/s, centre of the range (width 1)
+    "ped_spawn_time": (("pedestrian_crossing",), (0.0, 8.0)),  # s, centre of the range (width 8)
+    "ped_spawn_depth": (("pedestrian_crossing",), (1.25, 3.0)),  # m behind the occluder, centre (width 2.5)
     "barrier_gap": (("curved_road",), (0.5, 6.0)),  # m, inner road edge to the barrier
     "curve_radius": (("curved_road",), (40.0, 120.0)),  # m, of the ego lane's centre line
 }
@@ -86,8 +87,11 @@ def with_values(params, values: Dict[str, jnp.ndarray]):
         elif name == "curve_radius":
             fields[name] = value
         else:
-            fields[{"ped_speed": "ped_speed_range", "ped_spawn_time": "ped_spawn_time_range",
-                    "ped_spawn_depth": "ped_spawn_depth_range"}[name]] = (value, value)
+            field = {"ped_speed": "ped_speed_range", "ped_spawn_time": "ped_spawn_time_range",
+                     "ped_spawn_depth": "ped_spawn_depth_range"}[name]
+            lo, hi = getattr(lay, field)
+            half = 0.5 * (hi - lo)
+            fields[field] = (value - half, value + half)
     return params.replace(layout=lay.replace(**fields))
 
 
@@ -95,7 +99,8 @@ def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0):
     """(return, survival) of a `steps`-step rollout from env.reset(key, params).
 
     `policy` is act(obs (size, size, 4)) -> (2,) or a fixed action sequence (steps, 2). The return
-    is sum_t gamma^t alive_t r_t and survival the final alive (see the module doc). With the hard
+    is sum_t gamma^t alive_t r_t, and survival the probability of no collision in the episode
+    (see the module doc). With the hard
     simulator (or the smooth mode at temperature 0) it is the hard return, cut at the episode's end.
     """
     obs, state = env.reset(key, params)
@@ -105,17 +110,18 @@ def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0):
     xs = actions if actions is not None else jnp.zeros((steps, 2))
 
     def body(carry, a):
-        obs, state, alive, ret, discount = carry
+        obs, state, running, survival, ret, discount = carry
         action = policy(obs) if actions is None else a
         obs, state, r, _, info = env.step(None, state, action, params)
+        alive = running * survival  # P(the episode is still on at the start of this step)
         ret = ret + discount * alive * r
-        ended = (info["success"] | info["truncated"]).astype(jnp.float32)
-        alive = alive * (1.0 - info["collision_prob"]) * (1.0 - ended)
-        return (obs, state, alive, ret, discount * gamma), None
+        survival = survival * (1.0 - running * info["collision_prob"])
+        running = running * (1.0 - (info["success"] | info["truncated"]).astype(jnp.float32))
+        return (obs, state, running, survival, ret, discount * gamma), None
 
     one, zero = jnp.ones((), jnp.float32), jnp.zeros((), jnp.float32)
-    (_, _, alive, ret, _), _ = jax.lax.scan(body, (obs, state, one, zero, one), xs)
-    return ret, alive
+    (_, _, _, survival, ret, _), _ = jax.lax.scan(body, (obs, state, one, one, zero, one), xs)
+    return ret, survival
 
 
 def sensitivity(env, params, key, policy: Callable, steps: int, values=None, gamma: float = 1.0):
@@ -127,3 +133,39 @@ def sensitivity(env, params, key, policy: Callable, steps: int, values=None, gam
 
     (ret, surv), (d_ret, d_surv) = jax.jit(lambda v: (f(v), jax.jacrev(f)(v)))(values)
     return ret, surv, d_ret, d_surv
+
+
+def worst_case(env, params, key, policy, steps: int, names_: tuple | None = None, iters: int = 60,
+               lr: float = 0.1, starts=None):
+    """Projected gradient descent on scene parameters to minimise the smooth survival.
+
+    From each start (a dict of values; by default the default scene), takes `iters` Adam steps
+    on the values in `names_` (default: all of the scene's), projecting them back into their
+    valid ranges after every step (`project`: never used outside them). Returns (best values,
+    their survival, the survival trace of the best start (iters + 1,)).
+    """
+    import optax
+
+    names_ = names_ or names(params.layout.name)
+    starts = starts or [default_values(params)]
+    fixed = {k: v for k, v in default_values(params).items() if k not in names_}
+
+    def survival(v):
+        return smooth_return(env, with_values(params, {**fixed, **v}), key, policy, steps)[1]
+
+    grad = jax.jit(jax.value_and_grad(survival))
+    opt = optax.adam(lr)
+    best = None
+    for start in starts:
+        v = project({k: jnp.asarray(start[k], jnp.float32) for k in names_})
+        state, trace = opt.init(v), []
+        for _ in range(iters):
+            s, g = grad(v)
+            trace.append(float(s))
+            updates, state = opt.update(g, state)
+            v = project(optax.apply_updates(v, updates))
+        final = float(jax.jit(survival)(v))
+        trace.append(final)
+        if best is None or final < best[1]:
+            best = ({**fixed, **v}, final, trace)
+    return best

@@ -62,12 +62,14 @@ def _yaw(angle_deg: float) -> float:
 
 
 class SumoEnv:
-    """One jaxocc scene in SUMO. `scene`: "pedestrian_crossing" or "curved_road"."""
+    """One jaxocc scene in SUMO. `scene`: "pedestrian_crossing" or "curved_road"; `layout`
+    replaces the scene's SceneLayout (same name), e.g. with other gaps or pedestrian ranges."""
 
     def __init__(self, scene: str, difficulty: int = 5, grid: GridParams | None = None,
-                 cache=None, sumo_binary: str | None = None):
+                 cache=None, sumo_binary: str | None = None, layout=None):
         self.jax_env = make(scene)
-        self.params = self.jax_env.make_params(difficulty=difficulty, grid=grid)
+        extra = {} if layout is None else {"layout": layout}  # e.g. a scene found by jaxocc.ablation
+        self.params = self.jax_env.make_params(difficulty=difficulty, grid=grid, **extra)
         self.layout = self.params.layout
         self.network = network.build(self.layout, difficulty, cache)
         self.traci = libsumo()

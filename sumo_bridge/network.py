@@ -139,7 +139,10 @@ def _curved(lay: SceneLayout):
     return nodes, edge, "", None, None
 
 
-def _additional(lay: SceneLayout, difficulty: int, occluder_space, ego_edge: str, ego_lane: int) -> str:
+def _additional(lay: SceneLayout, difficulty: int, occluder_space, ego_edge: str, ego_lane: int,
+                lane_length: float | None = None) -> str:
+    """The additional file: vehicle types, the occluder's parking area (on the ego lane, which must
+    hold it: `lane_length` once the network is built) and the barrier polygon."""
     parts = [
         f'<vType id="ego" vClass="passenger" length="{lay.ego_length:g}" width="{lay.ego_width:g}" minGap="0"/>',
         f'<vType id="stopped" vClass="passenger" length="{lay.vehicle_length:g}" width="{lay.vehicle_width:g}" '
@@ -155,9 +158,10 @@ def _additional(lay: SceneLayout, difficulty: int, occluder_space, ego_edge: str
                      'jmIgnoreFoeSpeed="100"/>')
     if occluder_space is not None:
         x, y, angle = occluder_space
+        end = x - 1 + LEAD_IN if lane_length is None else min(x - 1 + LEAD_IN, lane_length - 0.5)
         parts.append(
-            f'<parkingArea id="occluder" lane="{ego_edge}_{ego_lane}" startPos="{x - 20 + LEAD_IN:.2f}" '
-            f'endPos="{x - 1 + LEAD_IN:.2f}" roadsideCapacity="0"><space x="{x:.3f}" y="{y:.3f}" '
+            f'<parkingArea id="occluder" lane="{ego_edge}_{ego_lane}" startPos="{max(0.0, end - 19):.2f}" '
+            f'endPos="{end:.2f}" roadsideCapacity="0"><space x="{x:.3f}" y="{y:.3f}" '
             f'angle="{angle:.3f}" width="{lay.occluder_width:g}" length="{lay.occluder_length:g}"/></parkingArea>')
     if lay.has_barrier:
         centre, radius = actors.barrier_circle(lay, difficulty)
@@ -216,8 +220,12 @@ def build(layout: SceneLayout, difficulty: int, cache=None) -> Network:
             raise NetworkBuildError(f"netconvert failed for {layout.name} (difficulty {difficulty}):\n"
                                     f"{done.stdout}{done.stderr}")
         os.replace(tmp, net_file)
+        net = _read(net_file)
+        if occluder_space is not None:  # the junction's size decides how long the ego lane is
+            length = net.getLane(f"{ego_edges[0]}_{ego_lane}").getLength()
+            _write_atomic(folder / "scene.add.xml",
+                          _additional(layout, difficulty, occluder_space, ego_edges[0], ego_lane, length))
         if footway is not None:
-            net = _read(net_file)
             footway = dict(footway, exit_start_y=net.getLane(footway["exit_edge"] + "_0").getShape()[0][1],
                            length=net.getLane(footway["edge"] + "_0").getLength())
         _write_atomic(meta_file, json.dumps({"footway": footway, "occluder_space": occluder_space}))

@@ -12,7 +12,7 @@ from jaxocc import ablation, agents, planners, smooth
 STEPS = 14
 ACTIONS = jnp.tile(jnp.array([9.0, 0.0]), (STEPS, 1))
 # Keys whose default scene has a pedestrian or the barrier close enough for non-zero gradients.
-KEYS = {"pedestrian_crossing": 2, "curved_road": 0}
+KEYS = {"pedestrian_crossing": 5, "curved_road": 0}
 # m. On the curve the barrier is 1.35 m from the ego's side: at 0.1 m its collision probability
 # per sub-step (~1e-6) changes below float32's resolution of the survival, so FD would read 0.
 TEMPERATURES = {"pedestrian_crossing": 0.1, "curved_road": 0.3}
@@ -120,7 +120,7 @@ def test_policy_parameter_gradients_match_finite_differences(scene):
 
     f = jax.jit(ret_along)
     g = float(jax.jit(jax.grad(ret_along))(0.0))
-    fd = (float(f(0.01)) - float(f(-0.01))) / 0.02
+    fd = (float(f(0.002)) - float(f(-0.002))) / 0.004
     assert np.isfinite(g) and g == pytest.approx(fd, rel=0.05, abs=0.05)
 
     base = planners.planner_params(env, params)
@@ -131,7 +131,7 @@ def test_policy_parameter_gradients_match_finite_differences(scene):
 
     v0 = 0.9 * params.layout.speed_limit
     g = float(jax.jit(jax.grad(ret_speed))(v0))
-    fd = (float(jax.jit(ret_speed)(v0 + 0.05)) - float(jax.jit(ret_speed)(v0 - 0.05))) / 0.1
+    fd = (float(jax.jit(ret_speed)(v0 + 0.005)) - float(jax.jit(ret_speed)(v0 - 0.005))) / 0.01
     assert np.isfinite(g) and g == pytest.approx(fd, rel=0.05, abs=0.05)
 
 

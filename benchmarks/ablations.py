@@ -1,0 +1,266 @@
+"""Differentiable ablations: sensitivities of the return to the scene, and worst-case scene search.
+
+    python -m benchmarks.ablations [--scenes ...] [--policies fixed naive aware ...] [--keys 8]
+        [--temperature 0.1] [--grid 11] [--search-iters 30] [--no-sumo] [--out benchmarks/results]
+
+- Sensitivity. For each policy (the planners and every shipped agent by default) and scene, the
+  mean smooth return and survival over `--keys` episodes, and their gradients with respect to
+  every scene parameter (`jaxocc.ablation`) at the default scene, from one backward pass. Beside
+  them, a grid sweep of the hard simulator over each parameter's valid range (`--grid` values
+  each, the same episodes), whose slope at the default is read off by central differences of the
+  neighbouring grid points. Both are timed (after compiling), and the rollout counts are given.
+- Worst-case search. For each planner and scene, from an episode it survives at the default
+  scene, projected Adam steps on the scene parameters minimise its smooth survival. The found
+  scene is replayed in the hard simulator and, unless --no-sumo, in SUMO; `--keys` random scenes
+  of the same ranges (the same episode draws) give the random baseline.
+
+Writes OUT/ablations.json, OUT/ablation_sensitivity.png and OUT/worst_case_SCENE.png.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+import numpy as np
+
+DEFAULT_OUT = pathlib.Path("benchmarks/results")
+SCENES = ("pedestrian_crossing", "curved_road")
+
+
+def policy_act(name: str, env, params, checkpoints: pathlib.Path):
+    """act(obs) for a planner name or a shipped agent's name."""
+    from jaxocc import planners, policies
+    from jaxocc.table import policy_path
+
+    if name in planners.PLANNERS:
+        return planners.for_env(name, env, params)
+    policy = policies.load(policy_path(checkpoints, env.name, name))
+    return lambda obs: policy.act(obs[None])[0]
+
+
+def sensitivity(env, params, hard, act, keys, steps, grid_n):
+    """Gradients from one backward pass and slopes from a hard grid sweep, both timed."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxocc import ablation
+
+    values = ablation.default_values(params)
+
+    def mean_over(p, v):
+        out = jax.vmap(lambda k: ablation.smooth_return(env, ablation.with_values(p, v), k, act, steps))(keys)
+        return jnp.mean(out[0]), jnp.mean(out[1])
+
+    grad_fn = jax.jit(lambda v: (mean_over(params, v), jax.jacrev(lambda u: mean_over(params, u))(v)))
+    start = time.perf_counter()
+    jax.block_until_ready(grad_fn(values))
+    compile_and_run = time.perf_counter() - start
+    start = time.perf_counter()
+    (ret, surv), (d_ret, d_surv) = jax.block_until_ready(grad_fn(values))
+    grad_seconds = time.perf_counter() - start
+
+    hard_fn = jax.jit(lambda v: mean_over(hard, v))
+    jax.block_until_ready(hard_fn(values))
+    sweep, start = {}, time.perf_counter()
+    for name, v0 in values.items():
+        lo, hi = ablation.PARAMETERS[name][1]
+        xs = np.linspace(lo, hi, grid_n)
+        rs = [hard_fn({**values, name: jnp.float32(x)}) for x in xs]
+        r = np.array([float(a) for a, _ in rs])
+        s = np.array([float(b) for _, b in rs])
+        i = int(np.clip(np.searchsorted(xs, float(v0)), 1, grid_n - 2))
+        slope = lambda y: float((y[i + 1] - y[i - 1]) / (xs[i + 1] - xs[i - 1]))  # noqa: E731
+        sweep[name] = {"values": xs.tolist(), "return": r.tolist(), "survival": s.tolist(),
+                       "d_return": slope(r), "d_survival": slope(s)}
+    grid_seconds = time.perf_counter() - start
+    k = int(keys.shape[0])
+    return {
+        "default_values": {n: float(v) for n, v in values.items()},
+        "smooth_return": float(ret), "smooth_survival": float(surv),
+        "d_return": {n: float(v) for n, v in d_ret.items()}, "d_survival": {n: float(v) for n, v in d_surv.items()},
+        "grid": sweep,
+        "seconds": {"gradient_pass": grad_seconds, "gradient_compile_and_first_pass": compile_and_run,
+                    "grid_sweep": grid_seconds},
+        "rollouts": {"gradient": k, "grid_sweep": k * grid_n * len(values)},
+    }
+
+
+def worst_case(env, params, hard, act, steps, n_random, iters, seed=0):
+    """Search from an episode the policy survives; verify in the hard simulator; random baseline."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxocc import ablation
+
+    values = ablation.default_values(params)
+    names = tuple(values)
+    surv_hard = jax.jit(lambda v, k: ablation.smooth_return(env, ablation.with_values(hard, v), k, act, steps)[1])
+    for i in range(64):
+        key = jax.random.PRNGKey(seed + i)
+        if float(surv_hard(values, key)) > 0.5:
+            break
+    else:
+        return None
+    rng = np.random.default_rng(seed)
+    randoms = [{n: jnp.float32(rng.uniform(*ablation.PARAMETERS[n][1])) for n in names} for _ in range(n_random)]
+    random_survival = [float(surv_hard(v, key)) for v in randoms]
+    start = time.perf_counter()
+    found, smooth_surv, trace = ablation.worst_case(env, params, key, act, steps, iters=iters, starts=[values])
+    seconds = time.perf_counter() - start
+    return {
+        "episode_key": seed + i, "start": {n: float(v) for n, v in values.items()},
+        "found": {n: float(v) for n, v in found.items()}, "smooth_survival_trace": trace,
+        "hard_survival_at_start": float(surv_hard(values, key)),
+        "hard_survival_found": float(surv_hard(found, key)),
+        "random_scenes": n_random, "random_hard_collision_pct": 100.0 * (1.0 - float(np.mean(random_survival))),
+        "search_seconds": seconds, "key": key, "values": found,
+    }
+
+
+def verify_in_sumo(scene, params, hard, values, key, policy_name, checkpoints, steps):
+    """Replay the found scene in SUMO with the same policy: whether it collides."""
+    import jax
+
+    from jaxocc import ablation
+    from jaxocc.env import make
+    from sumo_bridge.env import SumoEnv
+    from sumo_bridge.evaluation import load_policy
+
+    layout = ablation.with_values(hard, {n: float(v) for n, v in values.items()}).layout  # plain floats for SUMO
+    env = make(scene)
+    act = load_policy(policy_name, env, hard) if policy_name in ("fixed", "naive", "aware") else None
+    if act is None:
+        return None
+    with SumoEnv(scene, difficulty=int(hard.difficulty), layout=layout) as sumo:
+        obs, _ = sumo.reset(seed=0, key=key)
+        for _ in range(steps):
+            obs, _, term, trunc, info = sumo.step(jax.device_get(act(obs)))
+            if term or trunc:
+                break
+    return {"collision": bool(info["collision"]), "sumo_collision_report": bool(info["sumo_collision"])}
+
+
+def render_collision(path, env, hard, values, key, act, steps):
+    """PNG of the found scene in the hard simulator at the step it collides (or its last)."""
+    import jax
+
+    from jaxocc import ablation, render
+
+    p = ablation.with_values(hard, values)
+    obs, state = env.reset(key, p)
+    step = jax.jit(lambda s, o: env.step(None, s, act(o), p))
+    for _ in range(steps):
+        new_obs, new_state, _, done, info = step(state, obs)
+        if bool(done):
+            return render.render(path, env, new_state, new_obs, p)
+        obs, state = new_obs, new_state
+    return render.render(path, env, state, obs, p)
+
+
+def plot_sensitivity(path, results):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = list(results)
+    fig, axes = plt.subplots(1, len(scenes), figsize=(7 * len(scenes), 4.5), squeeze=False)
+    for ax, scene in zip(axes[0], scenes):
+        rows = results[scene]
+        policies = list(rows)
+        names = list(next(iter(rows.values()))["d_return"])
+        width = 0.8 / max(1, len(policies))
+        for j, pol in enumerate(policies):
+            x = np.arange(len(names)) + j * width
+            ax.bar(x, [rows[pol]["d_return"][n] for n in names], width, label=f"{pol} (gradient)")
+            ax.scatter(x, [rows[pol]["grid"][n]["d_return"] for n in names], color="k", s=10, zorder=3)
+        ax.set_xticks(np.arange(len(names)) + 0.4 - width / 2)
+        ax.set_xticklabels(names, rotation=20)
+        ax.axhline(0, color="grey", lw=0.5)
+        ax.set_title(f"{scene}: d(mean smooth return)/d(parameter); dots: hard grid slope")
+        ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", nargs="+", default=list(SCENES))
+    parser.add_argument("--policies", nargs="+", default=None, help="planners and shipped agents (default: all)")
+    parser.add_argument("--keys", type=int, default=8, help="episodes per mean, and random scenes")
+    parser.add_argument("--steps", type=int, default=14, help="rollout length (steps of 1 s)")
+    parser.add_argument("--temperature", type=float, default=0.1, help="smooth mode temperature (m)")
+    parser.add_argument("--search-temperature", type=float, default=0.3, help="temperature of the search (m)")
+    parser.add_argument("--grid", type=int, default=11, help="hard grid values per parameter")
+    parser.add_argument("--search-iters", type=int, default=30)
+    parser.add_argument("--checkpoints", type=pathlib.Path, default=pathlib.Path("checkpoints"))
+    parser.add_argument("--no-sumo", action="store_true", help="do not verify the worst cases in SUMO")
+    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
+    args = parser.parse_args(argv)
+    if args.keys <= 0 or args.steps <= 0 or args.grid < 3 or args.search_iters <= 0:
+        parser.error("--keys, --steps and --search-iters must be > 0 and --grid >= 3")
+    if args.temperature <= 0 or args.search_temperature <= 0:
+        parser.error("the temperatures must be > 0 (m)")
+    bad = [s for s in args.scenes if s not in SCENES]
+    if bad:
+        parser.error(f"unknown scene(s) {', '.join(bad)}; valid scenes: {', '.join(SCENES)}")
+
+    import jax
+
+    import jaxocc
+    from jaxocc.table import AGENTS, PLANNERS, policy_path
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    report = {"command": "python -m benchmarks.ablations", "args": {k: str(v) for k, v in vars(args).items()},
+              "sensitivity": {}, "worst_case": {}}
+    path = args.out / "ablations.json"
+    keys = jax.random.split(jax.random.PRNGKey(0), args.keys)
+    for scene in args.scenes:
+        env = jaxocc.make(scene)
+        params = env.make_params(difficulty=5, smooth=True, temperature=args.temperature)
+        search = env.make_params(difficulty=5, smooth=True, temperature=args.search_temperature)
+        hard = env.make_params(difficulty=5)
+        names = args.policies or list(PLANNERS) + [a for a in AGENTS if policy_path(args.checkpoints, scene, a).exists()]
+        unknown = [n for n in names if n not in PLANNERS + AGENTS]
+        if unknown:
+            parser.error(f"unknown policy {', '.join(unknown)}; valid: {', '.join(PLANNERS + AGENTS)}")
+        report["sensitivity"][scene] = {}
+        for name in names:
+            act = policy_act(name, env, params, args.checkpoints)
+            row = sensitivity(env, params, hard, act, keys, args.steps, args.grid)
+            report["sensitivity"][scene][name] = row
+            print(f"{scene:20s} {name:12s} return {row['smooth_return']:7.2f} survival {row['smooth_survival']:.3f} | "
+                  + ", ".join(f"d/d{n} {v:+.2f} (grid {row['grid'][n]['d_return']:+.2f})" for n, v in row["d_return"].items())
+                  + f" | gradient {row['seconds']['gradient_pass']:.3f} s, grid {row['seconds']['grid_sweep']:.3f} s",
+                  flush=True)
+            path.write_text(json.dumps(report, indent=2))
+        report["worst_case"][scene] = {}
+        for name in [n for n in names if n in PLANNERS]:
+            act = policy_act(name, env, params, args.checkpoints)
+            wc = worst_case(env, search, hard, act, args.steps, args.keys, args.search_iters)
+            if wc is None:
+                print(f"{scene:20s} {name:12s} worst case: it survives no episode of the default scene")
+                continue
+            key, values = wc.pop("key"), wc.pop("values")
+            if not args.no_sumo:
+                wc["sumo"] = verify_in_sumo(scene, params, hard, values, key, name, args.checkpoints, args.steps)
+            png = args.out / f"worst_case_{scene}_{name}.png"
+            render_collision(png, env, hard, values, key, act, args.steps)
+            wc["png"] = str(png)
+            report["worst_case"][scene][name] = wc
+            print(f"{scene:20s} {name:12s} worst case: smooth survival {wc['smooth_survival_trace'][0]:.3f} -> "
+                  f"{wc['smooth_survival_trace'][-1]:.3f}; hard survival {wc['hard_survival_at_start']:.0f} -> "
+                  f"{wc['hard_survival_found']:.0f}; random scenes collide {wc['random_hard_collision_pct']:.0f}%"
+                  + (f"; SUMO collision {wc['sumo']['collision']}" if wc.get("sumo") else ""), flush=True)
+            path.write_text(json.dumps(report, indent=2))
+    plot_sensitivity(args.out / "ablation_sensitivity.png", report["sensitivity"])
+    path.write_text(json.dumps(report, indent=2))
+    print(f"wrote {path} and {args.out / 'ablation_sensitivity.png'}")
+    return report
+
+
+if __name__ == "__main__":
+    main()
