@@ -40,6 +40,7 @@ BARRIER_VERTICES = 256
 ARC_STEP = 1.0  # m between the points of the curved edge's shape
 EGO_EDGES_STRAIGHT = ("WC", "CE")
 EGO_EDGES_CURVED = ("R",)
+BUILDER_VERSION = 2  # part of the cache key: bump when the files built from the same XML change
 
 
 class NetworkBuildError(RuntimeError):
@@ -181,7 +182,7 @@ def default_cache() -> pathlib.Path:
 def build(layout: SceneLayout, difficulty: int, cache=None) -> Network:
     """The network of `layout` at `difficulty` (1..5), built by netconvert or taken from the cache.
 
-    The cache key is a hash of the generated XML, so a changed layout is rebuilt. Files are
+    The cache key is a hash of the generated XML and BUILDER_VERSION, so a changed layout is rebuilt. Files are
     written atomically, so parallel workers may build the same network at once.
     """
     if not isinstance(difficulty, (int, np.integer)) or not 1 <= difficulty <= N_DIFFICULTIES:
@@ -200,7 +201,7 @@ def build(layout: SceneLayout, difficulty: int, cache=None) -> Network:
         "connections.con.xml": f"<connections>{cons}</connections>\n",
         "scene.add.xml": _additional(layout, difficulty, occluder_space, ego_edges[0], ego_lane),
     }
-    key = hashlib.sha1(json.dumps(files, sort_keys=True).encode()).hexdigest()[:16]
+    key = hashlib.sha1(json.dumps([BUILDER_VERSION, files], sort_keys=True).encode()).hexdigest()[:16]
     folder = pathlib.Path(cache or default_cache()) / f"{layout.name}-d{difficulty}-{key}"
     net_file, meta_file = folder / "scene.net.xml", folder / "network.json"
     if not meta_file.is_file():

@@ -184,3 +184,22 @@ def test_soft_overlaps_agree_with_the_hard_tests():
             assert (gap_bb <= 0) == bool(geometry.box_box_overlap(a, b))
         if abs(gap_bc) > 1e-4:
             assert (gap_bc <= 0) == bool(geometry.box_circle_overlap(a, c, r))
+
+
+@pytest.mark.slow
+def test_worst_case_search_finds_a_scene_where_the_fixed_planner_collides():
+    """From an episode the fixed planner survives (an occluded pedestrian crosses, but not in its
+    way), the projected search lowers the smooth survival, stays in the valid ranges, and the scene
+    it finds really collides in the hard simulator."""
+    env = jaxocc.make("pedestrian_crossing")
+    hard, search = env.make_params(difficulty=5), _params(env, 0.3)
+    act = planners.for_env("fixed", env, hard)
+    values = ablation.default_values(hard)
+    survive = jax.jit(lambda v, k: ablation.smooth_return(env, ablation.with_values(hard, v), k, act, STEPS)[1])
+    key = next(jax.random.PRNGKey(i) for i in range(32) if float(survive(values, jax.random.PRNGKey(i))) == 1.0)
+    found, smooth_survival, trace = ablation.worst_case(env, search, key, act, STEPS, iters=20)
+    assert trace[0] > 0.5 and smooth_survival < 0.1 < trace[0]
+    for name, value in found.items():
+        lo, hi = ablation.PARAMETERS[name][1]
+        assert lo <= float(value) <= hi
+    assert float(survive(found, key)) == 0.0
