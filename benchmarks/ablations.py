@@ -30,12 +30,16 @@ SCENES = ("pedestrian_crossing", "curved_road")
 
 
 def policy_act(name: str, env, params, checkpoints: pathlib.Path):
-    """act(obs) for a planner name or a shipped agent's name."""
+    """act(obs) for a planner name (reading the hardened observation, `ablation.harden`) or a
+    shipped agent's name (reading the smooth observation)."""
     from jaxocc import planners, policies
     from jaxocc.table import policy_path
 
-    if name in planners.PLANNERS:
-        return planners.for_env(name, env, params)
+    if name in planners.PLANNERS:  # planners threshold the hard observation's values
+        from jaxocc.ablation import harden
+
+        act = planners.for_env(name, env, params)
+        return lambda obs: act(harden(obs))
     policy = policies.load(policy_path(checkpoints, env.name, name))
     return lambda obs: policy.act(obs[None])[0]
 

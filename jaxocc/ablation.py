@@ -124,6 +124,24 @@ def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0):
     return ret, survival
 
 
+def harden(obs):
+    """The smooth mode's observation (..., size, size, 4) mapped to the hard one's values: the OGM
+    channels to the nearest of free / unknown / occupied, the raster to the nearest band value.
+
+    For rule-based planners, whose thresholds expect the hard values (their gradient through the
+    observation is zero either way); a network reads the smooth observation as it is.
+    """
+    from jaxocc import ogm, road
+
+    def nearest(x, levels):
+        levels = jnp.asarray(levels, jnp.float32)
+        return levels[jnp.argmin(jnp.abs(x[..., None] - levels), axis=-1)]
+
+    grids = nearest(obs[..., :2], (ogm.FREE, ogm.UNKNOWN, ogm.OCCUPIED))
+    raster = nearest(obs[..., 2:3], (road.OFFROAD, road.SIDEWALK, road.CROSSWALK, road.ROAD))
+    return jax.lax.stop_gradient(jnp.concatenate([grids, raster, obs[..., 3:]], axis=-1))
+
+
 def sensitivity(env, params, key, policy: Callable, steps: int, values=None, gamma: float = 1.0):
     """(return, survival, d return / d values, d survival / d values) at `values` (default scene)."""
     values = default_values(params) if values is None else values
