@@ -30,21 +30,18 @@ SCENES = ("pedestrian_crossing", "curved_road")
 
 
 def policy_act(name: str, env, params, checkpoints: pathlib.Path):
-    """act(obs) for a planner name (reading the hardened observation, `ablation.harden`) or a
-    shipped agent's name (reading the smooth observation)."""
+    """act(obs) for a planner name or a shipped agent's name. Planners read the hard observation
+    (`smooth_return(..., hard_obs=True)`), networks the smooth one."""
     from jaxocc import planners, policies
     from jaxocc.table import policy_path
 
-    if name in planners.PLANNERS:  # planners threshold the hard observation's values
-        from jaxocc.ablation import harden
-
-        act = planners.for_env(name, env, params)
-        return lambda obs: act(harden(obs))
+    if name in planners.PLANNERS:
+        return planners.for_env(name, env, params)
     policy = policies.load(policy_path(checkpoints, env.name, name))
     return lambda obs: policy.act(obs[None])[0]
 
 
-def sensitivity(env, params, hard, act, keys, steps, grid_n):
+def sensitivity(env, params, hard, act, keys, steps, grid_n, hard_obs):
     """Gradients from one backward pass and slopes from a hard grid sweep, both timed."""
     import jax
     import jax.numpy as jnp
@@ -54,7 +51,8 @@ def sensitivity(env, params, hard, act, keys, steps, grid_n):
     values = ablation.default_values(params)
 
     def mean_over(p, v):
-        out = jax.vmap(lambda k: ablation.smooth_return(env, ablation.with_values(p, v), k, act, steps))(keys)
+        out = jax.vmap(lambda k: ablation.smooth_return(env, ablation.with_values(p, v), k, act, steps,
+                                                        hard_obs=hard_obs))(keys)
         return jnp.mean(out[0]), jnp.mean(out[1])
 
     grad_fn = jax.jit(lambda v: (mean_over(params, v), jax.jacrev(lambda u: mean_over(params, u))(v)))
@@ -91,7 +89,7 @@ def sensitivity(env, params, hard, act, keys, steps, grid_n):
     }
 
 
-def worst_case(env, params, hard, act, steps, n_random, iters, seed=0):
+def worst_case(env, params, hard, act, steps, n_random, iters, seed=0, hard_obs=True):
     """Search from an episode the policy survives; verify in the hard simulator; random baseline."""
     import jax
     import jax.numpy as jnp
@@ -111,7 +109,8 @@ def worst_case(env, params, hard, act, steps, n_random, iters, seed=0):
     randoms = [{n: jnp.float32(rng.uniform(*ablation.PARAMETERS[n][1])) for n in names} for _ in range(n_random)]
     random_survival = [float(surv_hard(v, key)) for v in randoms]
     start = time.perf_counter()
-    found, smooth_surv, trace = ablation.worst_case(env, params, key, act, steps, iters=iters, starts=[values])
+    found, smooth_surv, trace = ablation.worst_case(env, params, key, act, steps, iters=iters, starts=[values],
+                                                    hard_obs=hard_obs)
     seconds = time.perf_counter() - start
     return {
         "episode_key": seed + i, "start": {n: float(v) for n, v in values.items()},
@@ -234,7 +233,7 @@ def main(argv=None):
         report["sensitivity"][scene] = {}
         for name in names:
             act = policy_act(name, env, params, args.checkpoints)
-            row = sensitivity(env, params, hard, act, keys, args.steps, args.grid)
+            row = sensitivity(env, params, hard, act, keys, args.steps, args.grid, hard_obs=name in PLANNERS)
             report["sensitivity"][scene][name] = row
             print(f"{scene:20s} {name:12s} return {row['smooth_return']:7.2f} survival {row['smooth_survival']:.3f} | "
                   + ", ".join(f"d/d{n} {v:+.2f} (grid {row['grid'][n]['d_return']:+.2f})" for n, v in row["d_return"].items())

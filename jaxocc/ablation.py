@@ -95,66 +95,62 @@ def with_values(params, values: Dict[str, jnp.ndarray]):
     return params.replace(layout=lay.replace(**fields))
 
 
-def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0):
+def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0, hard_obs: bool = False):
     """(return, survival) of a `steps`-step rollout from env.reset(key, params).
 
     `policy` is act(obs (size, size, 4)) -> (2,) or a fixed action sequence (steps, 2). The return
     is sum_t gamma^t alive_t r_t, and survival the probability of no collision in the episode
-    (see the module doc). With the hard
-    simulator (or the smooth mode at temperature 0) it is the hard return, cut at the episode's end.
+    (see the module doc). With the hard simulator (or the smooth mode at temperature 0) it is the
+    hard return, cut at the episode's end. With hard_obs the policy reads the hard simulator's
+    observation of the same states (for rule-based planners, whose thresholds expect its values;
+    their gradient through the observation is zero either way).
     """
     obs, state = env.reset(key, params)
     actions = None if callable(policy) else jnp.asarray(policy, jnp.float32)
     if actions is not None and actions.shape != (steps, 2):
         raise ValueError(f"an action sequence must have shape ({steps}, 2), got {actions.shape}")
     xs = actions if actions is not None else jnp.zeros((steps, 2))
+    hard = params.replace(smooth=False, temperature=0.0)
+
+    def seen(obs, state, prev):
+        if not hard_obs:
+            return obs, prev
+        now = jax.lax.stop_gradient(env.perceive(state, hard))
+        road = jax.lax.stop_gradient(env.road_channel(state, hard))
+        prev = now if prev is None else prev
+        return jnp.stack([now, prev, road, obs[..., 3]], axis=-1), now
 
     def body(carry, a):
-        obs, state, running, survival, ret, discount = carry
-        action = policy(obs) if actions is None else a
+        obs, state, prev, running, survival, ret, discount = carry
+        policy_obs, now = seen(obs, state, prev)
+        action = policy(policy_obs) if actions is None else a
         obs, state, r, _, info = env.step(None, state, action, params)
         alive = running * survival  # P(the episode is still on at the start of this step)
         ret = ret + discount * alive * r
         survival = survival * (1.0 - running * info["collision_prob"])
         running = running * (1.0 - (info["success"] | info["truncated"]).astype(jnp.float32))
-        return (obs, state, running, survival, ret, discount * gamma), None
+        return (obs, state, now, running, survival, ret, discount * gamma), None
 
     one, zero = jnp.ones((), jnp.float32), jnp.zeros((), jnp.float32)
-    (_, _, _, survival, ret, _), _ = jax.lax.scan(body, (obs, state, one, one, zero, one), xs)
+    _, prev0 = seen(obs, state, None)
+    (_, _, _, _, survival, ret, _), _ = jax.lax.scan(body, (obs, state, prev0, one, one, zero, one), xs)
     return ret, survival
 
 
-def harden(obs):
-    """The smooth mode's observation (..., size, size, 4) mapped to the hard one's values: the OGM
-    channels to the nearest of free / unknown / occupied, the raster to the nearest band value.
-
-    For rule-based planners, whose thresholds expect the hard values (their gradient through the
-    observation is zero either way); a network reads the smooth observation as it is.
-    """
-    from jaxocc import ogm, road
-
-    def nearest(x, levels):
-        levels = jnp.asarray(levels, jnp.float32)
-        return levels[jnp.argmin(jnp.abs(x[..., None] - levels), axis=-1)]
-
-    grids = nearest(obs[..., :2], (ogm.FREE, ogm.UNKNOWN, ogm.OCCUPIED))
-    raster = nearest(obs[..., 2:3], (road.OFFROAD, road.SIDEWALK, road.CROSSWALK, road.ROAD))
-    return jax.lax.stop_gradient(jnp.concatenate([grids, raster, obs[..., 3:]], axis=-1))
-
-
-def sensitivity(env, params, key, policy: Callable, steps: int, values=None, gamma: float = 1.0):
+def sensitivity(env, params, key, policy: Callable, steps: int, values=None, gamma: float = 1.0,
+                hard_obs: bool = False):
     """(return, survival, d return / d values, d survival / d values) at `values` (default scene)."""
     values = default_values(params) if values is None else values
 
     def f(v):
-        return smooth_return(env, with_values(params, v), key, policy, steps, gamma)
+        return smooth_return(env, with_values(params, v), key, policy, steps, gamma, hard_obs)
 
     (ret, surv), (d_ret, d_surv) = jax.jit(lambda v: (f(v), jax.jacrev(f)(v)))(values)
     return ret, surv, d_ret, d_surv
 
 
 def worst_case(env, params, key, policy, steps: int, names_: tuple | None = None, iters: int = 60,
-               lr: float = 0.1, starts=None):
+               lr: float = 0.1, starts=None, hard_obs: bool = False):
     """Projected gradient descent on scene parameters to minimise the smooth survival.
 
     From each start (a dict of values; by default the default scene), takes `iters` Adam steps
@@ -169,7 +165,7 @@ def worst_case(env, params, key, policy, steps: int, names_: tuple | None = None
     fixed = {k: v for k, v in default_values(params).items() if k not in names_}
 
     def survival(v):
-        return smooth_return(env, with_values(params, {**fixed, **v}), key, policy, steps)[1]
+        return smooth_return(env, with_values(params, {**fixed, **v}), key, policy, steps, hard_obs=hard_obs)[1]
 
     grad = jax.jit(jax.value_and_grad(survival))
     opt = optax.adam(lr)

@@ -9,8 +9,8 @@ equals the hard simulator. Used by `Env` when `EnvParams.smooth` is set:
   collision probability, and sub-steps into the step's (`collision_probability`);
 - visibility: each shadow test (a conjunction of half-planes, OR the point inside the obstacle)
   becomes products of sigmoids of margins in m (`hidden_probability`);
-- occupancy: the sigmoid of a cell centre's signed distance to each obstacle's surface, less half
-  a cell, seen unless another obstacle hides it (`occupancy_probability`);
+- occupancy: the sigmoid of a cell centre's distance to each obstacle's surface, less half a
+  cell, on the side facing the LIDAR and unless another obstacle hides it (`occupancy_probability`);
 - the road raster: each band edge a sigmoid of the signed distance to it (`road_raster`).
 
 All square roots and divisions are guarded, so gradients are finite everywhere (tested).
@@ -149,16 +149,20 @@ def hidden_probability(px, py, obstacles, temperature):
 
 
 def occupancy_probability(px, py, obstacles, resolution, temperature):
-    """P(occupied) of cells centred at (px, py): within half a cell of an obstacle's surface (or
-    inside it), and not hidden by another obstacle."""
+    """P(occupied) of cells centred at (px, py): within half a cell of an obstacle's surface, on
+    the side facing the LIDAR (the point a cell nearer the LIDAR is not in the obstacle's own
+    shadow), and not hidden by another obstacle."""
     hidden = per_obstacle_hidden(px, py, obstacles, temperature)
-    near = soft_leq0(per_obstacle_distance(px, py, obstacles) - 0.5 * resolution, temperature)
-    near = presence(obstacles)[:, None, None] * near
+    shell = jnp.abs(per_obstacle_distance(px, py, obstacles)) - 0.5 * resolution
+    near = presence(obstacles)[:, None, None] * soft_leq0(shell, temperature)
+    pr = jnp.maximum(safe_norm(px, py), resolution)
+    lift = 1.0 - resolution / pr  # one cell towards the LIDAR
+    facing = 1.0 - per_obstacle_hidden(px * lift, py * lift, obstacles, temperature)
     k = hidden.shape[0]
     seen = []
     for i in range(k):
         others = jnp.concatenate([hidden[:i], hidden[i + 1:]])
-        seen.append(near[i] * (1.0 - soft_or(others)) if k > 1 else near[i])
+        seen.append(near[i] * facing[i] * (1.0 - soft_or(others)) if k > 1 else near[i] * facing[i])
     return soft_or(jnp.stack(seen)) if seen else jnp.zeros(jnp.shape(px))
 
 
