@@ -122,8 +122,8 @@ def worst_case(env, params, hard, act, steps, n_random, iters, seed=0, hard_obs=
     }
 
 
-def verify_in_sumo(scene, params, hard, values, key, policy_name, checkpoints, steps):
-    """Replay the found scene in SUMO with the same policy: whether it collides."""
+def verify_in_sumo(scene, hard, values, key, policy_name, steps):
+    """Replay the found scene in SUMO with the same planner: whether it collides (None for an agent)."""
     import jax
 
     from jaxocc import ablation
@@ -249,7 +249,7 @@ def main(argv=None):
                 continue
             key, values = wc.pop("key"), wc.pop("values")
             if not args.no_sumo:
-                wc["sumo"] = verify_in_sumo(scene, params, hard, values, key, name, args.checkpoints, args.steps)
+                wc["sumo"] = verify_in_sumo(scene, hard, values, key, name, args.steps)
             png = args.out / f"worst_case_{scene}_{name}.png"
             render_collision(png, env, hard, values, key, act, args.steps)
             wc["png"] = str(png)
