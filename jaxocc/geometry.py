@@ -46,15 +46,22 @@ def box_corners(box):
     return jnp.stack([x, y], axis=-1)
 
 
-def box_box_overlap(a, b):
-    """Whether boxes a and b (5,) overlap, by the separating-axis test."""
+def box_box_separation(a, b):
+    """The largest gap (m) between boxes a and b (5,) along the separating axes: <= 0 exactly
+    when they overlap."""
     d = b[:2] - a[:2]
     axes_a = jnp.array([[jnp.cos(a[2]), jnp.sin(a[2])], [-jnp.sin(a[2]), jnp.cos(a[2])]])
     axes_b = jnp.array([[jnp.cos(b[2]), jnp.sin(b[2])], [-jnp.sin(b[2]), jnp.cos(b[2])]])
     axes = jnp.concatenate([axes_a, axes_b])  # (4, 2)
     ra = a[3] * jnp.abs(axes @ axes_a[0]) + a[4] * jnp.abs(axes @ axes_a[1])
     rb = b[3] * jnp.abs(axes @ axes_b[0]) + b[4] * jnp.abs(axes @ axes_b[1])
-    return jnp.all(jnp.abs(axes @ d) <= ra + rb)
+    return jnp.max(jnp.abs(axes @ d) - (ra + rb))
+
+
+def box_box_overlap(a, b):
+    """Whether boxes a and b (5,) overlap, by the separating-axis test."""
+    # For finite floats x - y <= 0 exactly when x <= y, so this is the per-axis test.
+    return box_box_separation(a, b) <= 0.0
 
 
 def box_circle_overlap(box, centre, radius):

@@ -4,7 +4,8 @@ Each hard test "x <= 0" (x a signed distance in m) becomes the probability sigmo
 T = 0 it is the hard test exactly (`soft_leq0` selects it), so the smooth code path at T = 0
 equals the hard simulator. Used by `Env` when `EnvParams.smooth` is set:
 
-- collision: the signed gap between the ego box and each obstacle (negative when they overlap)
+- collision: the signed gap between the ego box and each obstacle (negative when they overlap;
+  `geometry.box_box_separation` for boxes)
   gives a per-obstacle probability; they combine as independent events into a per-sub-step
   collision probability, and sub-steps into the step's (`collision_probability`);
 - visibility: each shadow test (a conjunction of half-planes, OR the point inside the obstacle)
@@ -59,25 +60,13 @@ def box_circle_gap(box, centre, radius):
     return box_point_distance(box, centre[..., 0], centre[..., 1]) - radius
 
 
-def box_box_gap(a, b):
-    """Signed gap (m) between boxes a and b (5,) by the separating axes: <= 0 exactly when they
-    overlap (as `geometry.box_box_overlap`)."""
-    d = b[:2] - a[:2]
-    axes_a = jnp.array([[jnp.cos(a[2]), jnp.sin(a[2])], [-jnp.sin(a[2]), jnp.cos(a[2])]])
-    axes_b = jnp.array([[jnp.cos(b[2]), jnp.sin(b[2])], [-jnp.sin(b[2]), jnp.cos(b[2])]])
-    axes = jnp.concatenate([axes_a, axes_b])
-    ra = a[3] * jnp.abs(axes @ axes_a[0]) + a[4] * jnp.abs(axes @ axes_a[1])
-    rb = b[3] * jnp.abs(axes @ axes_b[0]) + b[4] * jnp.abs(axes @ axes_b[1])
-    return jnp.max(jnp.abs(axes @ d) - (ra + rb))
-
-
 def collision_probability(box, obstacles, temperature):
     """P(the ego box (5,) touches any obstacle) (`ogm.Obstacles`, world frame), obstacles independent."""
     p = [obstacles.ped_on * soft_leq0(box_circle_gap(box, obstacles.ped_centres, obstacles.ped_radius), temperature)]
     if obstacles.barrier_radii.shape[0]:
         p.append(soft_leq0(box_circle_gap(box, obstacles.barrier_centres, obstacles.barrier_radii), temperature))
     if obstacles.boxes.shape[0]:
-        gaps = jax.vmap(box_box_gap, in_axes=(None, 0))(box, obstacles.boxes)
+        gaps = jax.vmap(geometry.box_box_separation, in_axes=(None, 0))(box, obstacles.boxes)
         p.append(obstacles.box_on * soft_leq0(gaps, temperature))
     return soft_or(jnp.concatenate([jnp.ravel(q) for q in p]))
 

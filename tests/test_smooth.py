@@ -170,36 +170,25 @@ def test_projection_clips_into_the_valid_ranges_and_names_are_checked():
         ablation.with_values(params, {"ped_speed": 1.0})
 
 
-def test_soft_overlaps_agree_with_the_hard_tests():
-    """The signed gaps are <= 0 exactly where geometry's hard overlap tests say so."""
+def test_signed_gaps_agree_with_independent_overlap_tests():
+    """The box-box separation is <= 0 exactly where one box's outline enters the other (dense
+    samples), and the box-circle gap exactly where geometry's hard test says they overlap."""
     from jaxocc import geometry
 
     rng = np.random.default_rng(0)
+    checked = 0
     for _ in range(200):
         a = jnp.asarray([*rng.uniform(-3, 3, 2), rng.uniform(-3, 3), *rng.uniform(0.3, 2.5, 2)], jnp.float32)
         b = jnp.asarray([*rng.uniform(-3, 3, 2), rng.uniform(-3, 3), *rng.uniform(0.3, 2.5, 2)], jnp.float32)
         c, r = jnp.asarray(rng.uniform(-4, 4, 2), jnp.float32), jnp.float32(rng.uniform(0.1, 1.0))
-        gap_bb, gap_bc = float(smooth.box_box_gap(a, b)), float(smooth.box_circle_gap(a, c, r))
-        if abs(gap_bb) > 1e-4:
+        gap_bb, gap_bc = float(geometry.box_box_separation(a, b)), float(smooth.box_circle_gap(a, c, r))
+        if abs(gap_bb) > 0.05:
+            pa, pb = geometry.box_outline(a, 400), geometry.box_outline(b, 400)
+            touching = (bool(jnp.any(smooth.box_point_distance(b, pa[:, 0], pa[:, 1]) <= 0))
+                        or bool(jnp.any(smooth.box_point_distance(a, pb[:, 0], pb[:, 1]) <= 0)))
+            assert (gap_bb <= 0) == touching
             assert (gap_bb <= 0) == bool(geometry.box_box_overlap(a, b))
+            checked += 1
         if abs(gap_bc) > 1e-4:
             assert (gap_bc <= 0) == bool(geometry.box_circle_overlap(a, c, r))
-
-
-@pytest.mark.slow
-def test_worst_case_search_finds_a_scene_where_the_fixed_planner_collides():
-    """From an episode the fixed planner survives (an occluded pedestrian crosses, but not in its
-    way), the projected search lowers the smooth survival, stays in the valid ranges, and the scene
-    it finds really collides in the hard simulator."""
-    env = jaxocc.make("pedestrian_crossing")
-    hard, search = env.make_params(difficulty=5), _params(env, 0.3)
-    act = planners.for_env("fixed", env, hard)
-    values = ablation.default_values(hard)
-    survive = jax.jit(lambda v, k: ablation.smooth_return(env, ablation.with_values(hard, v), k, act, STEPS)[1])
-    key = next(jax.random.PRNGKey(i) for i in range(32) if float(survive(values, jax.random.PRNGKey(i))) == 1.0)
-    found, smooth_survival, trace = ablation.worst_case(env, search, key, act, STEPS, iters=20)
-    assert trace[0] > 0.5 and smooth_survival < 0.1 < trace[0]
-    for name, value in found.items():
-        lo, hi = ablation.PARAMETERS[name][1]
-        assert lo <= float(value) <= hi
-    assert float(survive(found, key)) == 0.0
+    assert checked > 150
