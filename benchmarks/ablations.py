@@ -1,7 +1,9 @@
 """Differentiable ablations: sensitivities of the return to the scene, and worst-case scene search.
 
-    python -m benchmarks.ablations [--scenes ...] [--policies fixed naive aware ...] [--keys 8]
-        [--temperature 0.1] [--grid 11] [--search-iters 30] [--no-sumo] [--out benchmarks/results]
+    python -m benchmarks.ablations [--parts sensitivity worst-case risk] [--scenes ...]
+        [--policies fixed naive aware ...] [--keys 8] [--temperature 0.1] [--grid 11]
+        [--search-iters 30] [--no-sumo] [--risk-levels mean cvar:0.5 ...] [--risk-steps 10000]
+        [--train-missing] [--out benchmarks/results]
 
 - Sensitivity. For each policy (the planners and every shipped agent by default) and scene, the
   mean smooth return and survival over `--keys` episodes, and their gradients with respect to
@@ -13,8 +15,14 @@
   scene, projected Adam steps on the scene parameters minimise its smooth survival. The found
   scene is replayed in the hard simulator and, unless --no-sumo, in SUMO; `--keys` random scenes
   of the same ranges (the same episode draws) give the random baseline.
+- Risk levels (`benchmarks.risk_levels`). CQR-DQN_pi with its value at mean, cvar:0.5,
+  cvar:0.25, cvar:0.1 and q1, evaluated like Table 1 (`--risk-steps` env steps, difficulty 5),
+  on a collision rate against mean speed (Pareto) plot with the three planners. The runs are
+  shipped; `--train-missing` trains (or resumes) any that are not there, about 10 min each here.
 
-Writes OUT/ablations.json, OUT/ablation_sensitivity.png and OUT/worst_case_SCENE.png.
+Writes OUT/ablations.json, OUT/ablation_sensitivity.png and OUT/worst_case_SCENE_POLICY.png (the
+first two parts), OUT/risk_levels.json and OUT/risk_pareto.png (the last), each JSON rewritten
+as its results come in.
 """
 from __future__ import annotations
 
@@ -27,6 +35,7 @@ import numpy as np
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results")
 SCENES = ("pedestrian_crossing", "curved_road")
+PARTS = ("sensitivity", "worst-case", "risk")
 
 
 def policy_act(name: str, env, params, checkpoints: pathlib.Path):
@@ -49,21 +58,15 @@ def sensitivity(env, params, hard, act, keys, steps, grid_n, hard_obs):
     from jaxocc import ablation
 
     values = ablation.default_values(params)
-
-    def mean_over(p, v):
-        out = jax.vmap(lambda k: ablation.smooth_return(env, ablation.with_values(p, v), k, act, steps,
-                                                        hard_obs=hard_obs))(keys)
-        return jnp.mean(out[0]), jnp.mean(out[1])
-
-    grad_fn = jax.jit(lambda v: (mean_over(params, v), jax.jacrev(lambda u: mean_over(params, u))(v)))
     start = time.perf_counter()
-    jax.block_until_ready(grad_fn(values))
+    jax.block_until_ready(ablation.sensitivity(env, params, keys, act, steps, hard_obs=hard_obs))
     compile_and_run = time.perf_counter() - start
     start = time.perf_counter()
-    (ret, surv), (d_ret, d_surv) = jax.block_until_ready(grad_fn(values))
+    ret, surv, d_ret, d_surv = jax.block_until_ready(
+        ablation.sensitivity(env, params, keys, act, steps, hard_obs=hard_obs))
     grad_seconds = time.perf_counter() - start
 
-    hard_fn = jax.jit(lambda v: mean_over(hard, v))
+    hard_fn = jax.jit(lambda v: ablation.mean_return(env, hard, keys, act, steps, v, hard_obs=hard_obs))
     jax.block_until_ready(hard_fn(values))
     sweep, start = {}, time.perf_counter()
     for name, v0 in values.items():
@@ -191,6 +194,7 @@ def plot_sensitivity(path, results):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--parts", nargs="+", default=list(PARTS), help=f"any of: {', '.join(PARTS)}")
     parser.add_argument("--scenes", nargs="+", default=list(SCENES))
     parser.add_argument("--policies", nargs="+", default=None, help="planners and shipped agents (default: all)")
     parser.add_argument("--keys", type=int, default=8, help="episodes per mean, and random scenes")
@@ -201,8 +205,16 @@ def main(argv=None):
     parser.add_argument("--search-iters", type=int, default=30)
     parser.add_argument("--checkpoints", type=pathlib.Path, default=pathlib.Path("checkpoints"))
     parser.add_argument("--no-sumo", action="store_true", help="do not verify the worst cases in SUMO")
+    parser.add_argument("--risk-levels", nargs="+", default=None, help="values of CQR-DQN_pi (default: all five)")
+    parser.add_argument("--risk-steps", type=int, default=10_000, help="env steps per risk-level evaluation")
+    parser.add_argument("--train-missing", action="store_true", help="train the risk levels' missing runs first")
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
+    bad = [p for p in args.parts if p not in PARTS]
+    if bad:
+        parser.error(f"unknown part(s) {', '.join(bad)}; valid parts: {', '.join(PARTS)}")
+    if args.risk_steps <= 0:
+        parser.error("--risk-steps must be > 0")
     if args.keys <= 0 or args.steps <= 0 or args.grid < 3 or args.search_iters <= 0:
         parser.error("--keys, --steps and --search-iters must be > 0 and --grid >= 3")
     if args.temperature <= 0 or args.search_temperature <= 0:
@@ -211,15 +223,56 @@ def main(argv=None):
     if bad:
         parser.error(f"unknown scene(s) {', '.join(bad)}; valid scenes: {', '.join(SCENES)}")
 
+    from benchmarks import risk_levels
+
+    levels = args.risk_levels or list(risk_levels.LEVELS)
+    if "risk" in args.parts:
+        try:
+            for level in levels:
+                risk_levels.check_level(level)
+        except ValueError as e:
+            parser.error(f"--risk-levels: {e}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    report = None
+    if "sensitivity" in args.parts or "worst-case" in args.parts:
+        report = differentiable_parts(parser, args)
+    if "risk" in args.parts:
+        risk = risk_levels.run(args.checkpoints, args.scenes, args.out, levels, args.risk_steps, args.train_missing,
+                               log=lambda line: print(line, flush=True))
+        report = {**(report or {}), "risk_levels": risk}
+    return report
+
+
+# The arguments each part's results depend on: a rerun keeps (resumes) a part's results when
+# they are the same, and starts it afresh otherwise.
+PART_ARGS = {"sensitivity": ("keys", "steps", "temperature", "grid", "checkpoints"),
+             "worst_case": ("keys", "steps", "search_temperature", "search_iters", "no_sumo")}
+
+
+def previous_report(path: pathlib.Path, args) -> dict:
+    """The report to extend: the one at `path`, minus each part whose arguments differ from args'."""
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        old = {}
+    report = {"command": "python -m benchmarks.ablations", "part_args": {}, "sensitivity": {}, "worst_case": {}}
+    for part, fields in PART_ARGS.items():
+        now = {f: str(getattr(args, f)) for f in fields}
+        report["part_args"][part] = now
+        if old.get("part_args", {}).get(part) == now:
+            report[part] = old.get(part, {})
+    return report
+
+
+def differentiable_parts(parser, args) -> dict:
+    """The sensitivity and worst-case parts of `main` (those in args.parts)."""
     import jax
 
     import jaxocc
     from jaxocc.table import AGENTS, PLANNERS, policy_path
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    report = {"command": "python -m benchmarks.ablations", "args": {k: str(v) for k, v in vars(args).items()},
-              "sensitivity": {}, "worst_case": {}}
     path = args.out / "ablations.json"
+    report = previous_report(path, args)
     keys = jax.random.split(jax.random.PRNGKey(0), args.keys)
     for scene in args.scenes:
         env = jaxocc.make(scene)
@@ -230,8 +283,11 @@ def main(argv=None):
         unknown = [n for n in names if n not in PLANNERS + AGENTS]
         if unknown:
             parser.error(f"unknown policy {', '.join(unknown)}; valid: {', '.join(PLANNERS + AGENTS)}")
-        report["sensitivity"][scene] = {}
-        for name in names:
+        done = report["sensitivity"].setdefault(scene, {})
+        for name in names if "sensitivity" in args.parts else ():
+            if name in done:
+                print(f"{scene:20s} {name:12s} sensitivity: kept from {path}")
+                continue
             act = policy_act(name, env, params, args.checkpoints)
             row = sensitivity(env, params, hard, act, keys, args.steps, args.grid, hard_obs=name in PLANNERS)
             report["sensitivity"][scene][name] = row
@@ -240,8 +296,11 @@ def main(argv=None):
                   + f" | gradient {row['seconds']['gradient_pass']:.3f} s, grid {row['seconds']['grid_sweep']:.3f} s",
                   flush=True)
             path.write_text(json.dumps(report, indent=2))
-        report["worst_case"][scene] = {}
-        for name in [n for n in names if n in PLANNERS]:
+        done = report["worst_case"].setdefault(scene, {})
+        for name in [n for n in names if n in PLANNERS] if "worst-case" in args.parts else ():
+            if name in done:
+                print(f"{scene:20s} {name:12s} worst case: kept from {path}")
+                continue
             act = policy_act(name, env, params, args.checkpoints)
             wc = worst_case(env, search, hard, act, args.steps, args.keys, args.search_iters)
             if wc is None:
@@ -259,9 +318,10 @@ def main(argv=None):
                   f"{wc['hard_survival_found']:.0f}; random scenes collide {wc['random_hard_collision_pct']:.0f}%"
                   + (f"; SUMO collision {wc['sumo']['collision']}" if wc.get("sumo") else ""), flush=True)
             path.write_text(json.dumps(report, indent=2))
-    plot_sensitivity(args.out / "ablation_sensitivity.png", report["sensitivity"])
+    if "sensitivity" in args.parts:
+        plot_sensitivity(args.out / "ablation_sensitivity.png", report["sensitivity"])
     path.write_text(json.dumps(report, indent=2))
-    print(f"wrote {path} and {args.out / 'ablation_sensitivity.png'}")
+    print(f"wrote {path}" + (f" and {args.out / 'ablation_sensitivity.png'}" if "sensitivity" in args.parts else ""))
     return report
 
 

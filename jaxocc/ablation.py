@@ -19,7 +19,7 @@ The survival is the probability that the episode ends without a collision.
 """
 from __future__ import annotations
 
-from typing import Callable, Dict
+from typing import Dict
 
 import jax
 import jax.numpy as jnp
@@ -137,15 +137,47 @@ def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0, hard
     return ret, survival
 
 
-def sensitivity(env, params, key, policy: Callable, steps: int, values=None, gamma: float = 1.0,
+def mean_return(env, params, keys, policy, steps: int, values=None, gamma: float = 1.0,
                 hard_obs: bool = False):
-    """(return, survival, d return / d values, d survival / d values) at `values` (default scene)."""
+    """(mean return, mean survival) of `smooth_return` over the episodes `keys` (K, 2) (or one
+    key (2,)) with the scene parameters set to `values` (default: the scene's own)."""
     values = default_values(params) if values is None else values
+    keys = jnp.asarray(keys).reshape(-1, 2)
+    ret, surv = jax.vmap(lambda k: smooth_return(env, with_values(params, values), k, policy, steps, gamma,
+                                                 hard_obs))(keys)
+    return jnp.mean(ret), jnp.mean(surv)
+
+
+def _value_and_jacobian(env, params, keys, values, policy, steps, gamma, hard_obs, difficulty):
+    params = params.replace(difficulty=difficulty)  # concrete inside the trace, for with_values
 
     def f(v):
-        return smooth_return(env, with_values(params, v), key, policy, steps, gamma, hard_obs)
+        return mean_return(env, params, keys, policy, steps, v, gamma, hard_obs)
 
-    (ret, surv), (d_ret, d_surv) = jax.jit(lambda v: (f(v), jax.jacrev(f)(v)))(values)
+    return f(values), jax.jacrev(f)(values)
+
+
+_STATIC = ("env", "steps", "gamma", "hard_obs", "difficulty")
+_jacobian_of_policy = jax.jit(_value_and_jacobian, static_argnames=_STATIC + ("policy",))
+_jacobian_of_actions = jax.jit(_value_and_jacobian, static_argnames=_STATIC)
+
+
+def sensitivity(env, params, keys, policy, steps: int, values=None, gamma: float = 1.0,
+                hard_obs: bool = False):
+    """(return, survival, d return / d values, d survival / d values) at `values` (default scene),
+    means over the episodes `keys` (K, 2) (or one key (2,)), from one backward pass.
+
+    `policy` is act(obs) or a fixed action sequence (steps, 2), as for `smooth_return`. The
+    compiled program is cached per (env, policy function, steps, gamma, hard_obs), so a second
+    call with the same act times the pass alone."""
+    values = default_values(params) if values is None else values
+    keys = jnp.asarray(keys)
+    if callable(policy):
+        out = _jacobian_of_policy(env, params, keys, values, policy, steps, gamma, hard_obs, _difficulty(params))
+    else:
+        out = _jacobian_of_actions(env, params, keys, values, jnp.asarray(policy, jnp.float32), steps, gamma,
+                                   hard_obs, _difficulty(params))
+    (ret, surv), (d_ret, d_surv) = out
     return ret, surv, d_ret, d_surv
 
 

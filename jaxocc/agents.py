@@ -2,9 +2,13 @@
 
     agent = jaxocc.agents.make("cqr-sac-pi", env, env_params, n_quantiles=16)
 
-A name fixes the family and the fields that define the agent (value, target, and n_quantiles = 1
-for plain DQN / SAC); other config fields may be overridden. The DQN family acts on the discrete
-trajectory grid `driving_actions` (or an env's own `n_actions`, like the cliff walk).
+A name fixes the family and the fields that define the agent (target; value for the risk-neutral
+agents; n_quantiles = 1 for plain DQN / SAC); other config fields may be overridden. The
+conservative (cqr-*) agents value returns by q_1 by default; their `value` is the risk measure
+and may be set to another one (mean, cvar:ALPHA, q:K): `make("cqr-dqn-pi", ..., value="cvar:0.25")`
+is the risk-level ablation's agent, and value="mean" makes it exactly qr-dqn's config. The DQN
+family acts on the discrete trajectory grid `driving_actions` (or an env's own `n_actions`, like
+the cliff walk).
 """
 from __future__ import annotations
 
@@ -15,15 +19,16 @@ from jaxocc.sac import SAC, SACConfig
 
 FAMILIES = {"dqn": DQNConfig, "sac": SACConfig}
 
+# name: (family, the fields the name fixes, the defaults it sets that may be overridden)
 AGENTS = {
-    "sac": ("sac", dict(n_quantiles=1, value="mean", target="pi")),
-    "qr-sac": ("sac", dict(value="mean", target="pi")),
-    "cqr-sac-pi": ("sac", dict(value="q1", target="pi")),
-    "cqr-sac-tau": ("sac", dict(value="q1", target="tau")),
-    "dqn": ("dqn", dict(n_quantiles=1, value="mean", target="pi")),
-    "qr-dqn": ("dqn", dict(value="mean", target="pi")),
-    "cqr-dqn-pi": ("dqn", dict(value="q1", target="pi")),
-    "cqr-dqn-tau": ("dqn", dict(value="q1", target="tau")),
+    "sac": ("sac", dict(n_quantiles=1, value="mean", target="pi"), {}),
+    "qr-sac": ("sac", dict(value="mean", target="pi"), {}),
+    "cqr-sac-pi": ("sac", dict(target="pi"), dict(value="q1")),
+    "cqr-sac-tau": ("sac", dict(target="tau"), dict(value="q1")),
+    "dqn": ("dqn", dict(n_quantiles=1, value="mean", target="pi"), {}),
+    "qr-dqn": ("dqn", dict(value="mean", target="pi"), {}),
+    "cqr-dqn-pi": ("dqn", dict(target="pi"), dict(value="q1")),
+    "cqr-dqn-tau": ("dqn", dict(target="tau"), dict(value="q1")),
 }
 
 # The DQN family's trajectory grid: final speeds as fractions of the speed limit (a negative one
@@ -39,6 +44,12 @@ def family(name: str) -> str:
     return AGENTS[name][0]
 
 
+def fixed_fields(name: str) -> dict:
+    """The config fields that agent `name` fixes (an override of one is an error)."""
+    family(name)
+    return AGENTS[name][1]
+
+
 def config(name: str, **overrides):
     """The config (DQNConfig or SACConfig) of agent `name`, with other fields overridden.
 
@@ -50,10 +61,11 @@ def config(name: str, **overrides):
     unknown = sorted(set(overrides) - set(fields))
     if unknown:
         raise ValueError(f"{', '.join(unknown)}: not {fam}-family settings; valid: {', '.join(fields)}")
-    for field, value in AGENTS[name][1].items():
+    _, fixed, defaults = AGENTS[name]
+    for field, value in fixed.items():
         if field in overrides and overrides[field] != value:
             raise ValueError(f"agent {name!r} has {field}={value!r}; got {overrides[field]!r}")
-    return cls(**{**overrides, **AGENTS[name][1]}).validate()
+    return cls(**{**defaults, **overrides, **fixed}).validate()
 
 
 def driving_actions(env_params) -> np.ndarray:

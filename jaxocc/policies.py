@@ -41,6 +41,7 @@ class Policy:
     params: Any
     act_fn: Callable
     meta: dict
+    config: Any = None  # the agent's config (DQNConfig / SACConfig) it acts with
 
     def act(self, obs):
         """The env action (..., 2) for observations (..., *obs_shape)."""
@@ -56,7 +57,7 @@ class Policy:
 
 
 def _agent_and_template(name: str, cfg_fields: dict, obs_shape, table):
-    cfg = agents.config(name, **{k: v for k, v in cfg_fields.items() if k not in agents.AGENTS[name][1]})
+    cfg = agents.config(name, **{k: v for k, v in cfg_fields.items() if k not in agents.fixed_fields(name)})
     if agents.family(name) == "dqn":
         agent = DQN(cfg, len(table["actions"]), table["actions"])
     else:
@@ -111,4 +112,4 @@ def load(path) -> Policy:
             raise PolicyFileError(f"{path}: params of shape {np.shape(got)} where {name!r} has {want.shape}")
     params = jax.tree.map(jnp.asarray, params)
     return Policy(agent=name, scenario=header["scenario"], obs_shape=tuple(header["obs_shape"]),
-                  params=params, act_fn=jax.jit(agent.act), meta=header["meta"])
+                  params=params, act_fn=jax.jit(agent.act), meta=header["meta"], config=agent.cfg)

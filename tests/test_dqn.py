@@ -26,6 +26,13 @@ def test_registry_and_bad_config():
         dqn.DQNConfig(value="best").validate()
     with pytest.raises(ValueError, match="agent 'qr-dqn' has value='mean'"):
         agents.config("qr-dqn", value="q1")
+    # a conservative agent's value is its risk measure: q1 by default, another one on request
+    assert agents.config("cqr-dqn-pi", value="cvar:0.1").value == "cvar:0.1"
+    assert agents.config("cqr-dqn-pi", value="mean") == agents.config("qr-dqn")
+    with pytest.raises(ValueError, match="agent 'cqr-dqn-pi' has target='pi'"):
+        agents.config("cqr-dqn-pi", target="tau")
+    with pytest.raises(ValueError, match="cvar level must be in"):
+        agents.config("cqr-sac-tau", value="cvar:1.5")
     assert dqn.DQNConfig(value="cvar:0.25").validate().value == "cvar:0.25"
     with pytest.raises(ValueError, match="num_envs"):
         LoopConfig(num_envs=0).validate()

@@ -1,0 +1,185 @@
+"""The risk-level ablation: CQR-DQN_pi with its value from risk-neutral to the most conservative.
+
+The paper's CQR-DQN_pi values a return distribution by its first quantile q_1, to act and to pick
+the bootstrap action. The study it implies and does not run: the same agent at the levels
+`LEVELS`, from the mean (risk-neutral) through CVaR at alpha = 0.5, 0.25, 0.1 to q_1, each
+trained on both scenes (one seed, 500k env steps, the curriculum, the default config), then
+evaluated like Table 1 and placed on a collision rate against mean speed plot with the three
+rule-based planners as reference points.
+
+Two levels are shipped runs: at value=mean, cqr-dqn-pi's config is exactly qr-dqn's
+(`jaxocc.agents`), and at q1 it is the shipped cqr-dqn-pi. The others live under
+CHECKPOINTS/risk/SCENE/cvarALPHA and are trained (resumably) by `train_level`, i.e.
+
+    python -m jaxocc.train --agent cqr-dqn-pi --scenario SCENE --steps 500000 \\
+        --set value=cvar:0.25 --out checkpoints/risk/SCENE/cvar0.25 --no-progress
+
+`python -m benchmarks.ablations --parts risk` runs the study (`--train-missing` trains what is
+not there first).
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+LEVELS = ("mean", "cvar:0.5", "cvar:0.25", "cvar:0.1", "q1")
+SHIPPED = {"mean": "qr-dqn", "q1": "cqr-dqn-pi"}  # levels whose run is a shipped agent's
+PLANNER_MARKERS = {"fixed": "x", "naive": "+", "aware": "*"}
+TRAIN_STEPS = 500_000
+
+
+def check_level(level: str) -> str:
+    """`level` if it is a value spec (mean, cvar:ALPHA, q1, q:K); ValueError saying why otherwise."""
+    from jaxocc import agents
+
+    agents.config("cqr-dqn-pi", value=level)
+    return level
+
+
+def run_dir(checkpoints: pathlib.Path, scene: str, level: str) -> pathlib.Path:
+    """The run directory of `level` on `scene`: a shipped agent's, or CHECKPOINTS/risk/SCENE/LEVEL."""
+    if level in SHIPPED:
+        return pathlib.Path(checkpoints) / scene / SHIPPED[level]
+    return pathlib.Path(checkpoints) / "risk" / scene / level.replace(":", "")
+
+
+def run_config(scene: str, level: str, steps: int = TRAIN_STEPS, settings: tuple = ()):
+    """The `jaxocc.train.RunConfig` of `level` (plus extra `settings` overrides)."""
+    from jaxocc.train import RunConfig
+
+    check_level(level)
+    if level in SHIPPED:
+        return RunConfig(agent=SHIPPED[level], scenario=scene, steps=steps, settings=tuple(sorted(settings))).validate()
+    return RunConfig(agent="cqr-dqn-pi", scenario=scene, steps=steps,
+                     settings=tuple(sorted((("value", level),) + tuple(settings)))).validate()
+
+
+def train_command(checkpoints: pathlib.Path, scene: str, level: str, steps: int = TRAIN_STEPS) -> str:
+    """The shell command that trains `level` on `scene` into its run directory."""
+    cfg = run_config(scene, level, steps)
+    sets = "".join(f" --set {k}={v}" for k, v in cfg.settings)
+    return (f"python -m jaxocc.train --agent {cfg.agent} --scenario {scene} --steps {steps}{sets} "
+            f"--out {run_dir(checkpoints, scene, level)} --no-progress")
+
+
+def train_level(checkpoints: pathlib.Path, scene: str, level: str, steps: int = TRAIN_STEPS,
+                settings: tuple = (), progress: bool = True) -> pathlib.Path:
+    """Train `level` on `scene` into its run directory unless its policy exists; a run that was
+    stopped resumes from its checkpoint. Returns the policy file."""
+    from jaxocc import train
+
+    out = run_dir(checkpoints, scene, level)
+    policy = out / "policy-seed0.msgpack"
+    if policy.exists():
+        return policy
+    cfg = run_config(scene, level, steps, settings)
+    train.train(cfg, out, resume=(out / "checkpoint.msgpack").exists(), progress=progress,
+                command=train_command(checkpoints, scene, level, steps))
+    return policy
+
+
+def pareto_front(points) -> list:
+    """For (mean speed, collision %) points: whether each is on the Pareto front (no other point
+    is at least as fast with at most as many collisions, and strictly better in one)."""
+    return [not any(v2 >= v and c2 <= c and (v2 > v or c2 < c) for v2, c2 in points) for v, c in points]
+
+
+def evaluate(checkpoints: pathlib.Path, scenes, levels=LEVELS, steps: int = 10_000, out=None, log=print) -> dict:
+    """Table 1's evaluation (`jaxocc.evaluate`, difficulty 5, `steps` env steps) of each level and
+    planner: {scene: {"levels": {level: summary | None}, "planners": {name: summary}}}. A level
+    without a policy file is None, with the command that trains it logged. `out` (JSON) is
+    rewritten after every evaluation."""
+    from jaxocc.evaluate import evaluate as evaluate_policy
+    from jaxocc.table import PLANNERS
+
+    for level in levels:
+        check_level(level)
+    results = {}
+
+    def write():
+        if out is not None:
+            pathlib.Path(out).write_text(json.dumps({"command": "python -m benchmarks.ablations --parts risk",
+                                                     "steps": steps, "results": results}, indent=2))
+
+    for scene in scenes:
+        results[scene] = {"levels": {}, "planners": {}}
+        for level in levels:
+            path = run_dir(checkpoints, scene, level) / "policy-seed0.msgpack"
+            if not path.exists():
+                results[scene]["levels"][level] = None
+                log(f"{scene:20s} {level:10s} missing: train it with {train_command(checkpoints, scene, level)}")
+                continue
+            summary = evaluate_policy(str(path), scene, steps)["summary"]
+            results[scene]["levels"][level] = {**summary, "policy": str(path)}
+            log(f"{scene:20s} {level:10s} collisions {summary['collision_pct']:5.1f}%, "
+                f"v_bar {summary['v_bar']:.2f} m/s, r_bar {summary['r_bar']:.1f}")
+            write()
+        for name in PLANNERS:
+            summary = evaluate_policy(name, scene, steps)["summary"]
+            results[scene]["planners"][name] = summary
+            log(f"{scene:20s} {name:10s} collisions {summary['collision_pct']:5.1f}%, "
+                f"v_bar {summary['v_bar']:.2f} m/s, r_bar {summary['r_bar']:.1f}")
+            write()
+        trained = {lv: s for lv, s in results[scene]["levels"].items() if s is not None}
+        front = pareto_front([(s["v_bar"], s["collision_pct"]) for s in trained.values()])
+        for (lv, s), on in zip(trained.items(), front):
+            s["pareto"] = on
+        write()
+    return results
+
+
+def plot_pareto(path, results: dict) -> pathlib.Path:
+    """The Pareto plot: collision % against mean speed per level (95% Wilson bars), the levels
+    joined from mean to q1, the front's points filled; the planners as black reference marks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = list(results)
+    fig, axes = plt.subplots(1, len(scenes), figsize=(6.5 * len(scenes), 4.8), squeeze=False)
+    for ax, scene in zip(axes[0], scenes):
+        levels = {lv: s for lv, s in results[scene]["levels"].items() if s is not None}
+        v = [s["v_bar"] for s in levels.values()]
+        c = [s["collision_pct"] for s in levels.values()]
+        err = [[ci - lo for ci, (lo, _) in zip(c, (s["collision_pct_ci95"] for s in levels.values()))],
+               [hi - ci for ci, (_, hi) in zip(c, (s["collision_pct_ci95"] for s in levels.values()))]]
+        ax.errorbar(v, c, yerr=err, color="tab:blue", lw=1, capsize=3, zorder=2, label="CQR-DQN$_\\pi$ by value")
+        for (lv, s), x, y in zip(levels.items(), v, c):
+            ax.scatter([x], [y], s=55, zorder=3, edgecolor="tab:blue",
+                       facecolor="tab:blue" if s.get("pareto") else "white")
+            ax.annotate(lv, (x, y), textcoords="offset points", xytext=(6, 4), fontsize=8)
+        for name, s in results[scene]["planners"].items():
+            ax.scatter([s["v_bar"]], [s["collision_pct"]], marker=PLANNER_MARKERS.get(name, "o"), s=80,
+                       color="k", zorder=3)
+            ax.annotate(name, (s["v_bar"], s["collision_pct"]), textcoords="offset points", xytext=(6, -10),
+                        fontsize=8)
+        missing = [lv for lv, s in results[scene]["levels"].items() if s is None]
+        ax.set_title(f"{scene}" + (f" (missing: {', '.join(missing)})" if missing else ""))
+        ax.set_xlabel("mean speed v_bar (m/s)")
+        ax.set_ylabel("collision rate (% of episodes)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left")
+    fig.suptitle("Risk-level ablation: filled = on the Pareto front (faster and safer: down and right)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return pathlib.Path(path)
+
+
+def run(checkpoints, scenes, out_dir, levels=LEVELS, steps: int = 10_000, train_missing: bool = False,
+        log=print) -> dict:
+    """The study: train the missing levels if asked, evaluate, write OUT/risk_levels.json and
+    OUT/risk_pareto.png."""
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if train_missing:
+        for scene in scenes:
+            for level in levels:
+                log(f"training {level} on {scene} (resumable): {train_command(checkpoints, scene, level)}")
+                train_level(checkpoints, scene, level, progress=sys.stderr.isatty())
+    results = evaluate(checkpoints, scenes, levels, steps, out=out_dir / "risk_levels.json", log=log)
+    png = plot_pareto(out_dir / "risk_pareto.png", results)
+    log(f"wrote {out_dir / 'risk_levels.json'} and {png}")
+    return results

@@ -1,0 +1,96 @@
+"""The risk-level ablation: run layout, Pareto front, training a level, the study's main job."""
+import json
+import pathlib
+
+import jax
+import numpy as np
+import pytest
+
+from benchmarks import ablations, risk_levels
+import jaxocc
+from jaxocc import agents, dqn, policies
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SMALL = (("buffer_size", 400), ("features", 32), ("learning_starts", 40), ("n_quantiles", 8), ("num_envs", 4))
+
+
+def test_pareto_front_by_hand():
+    # (speed, collision %): B is slower and riskier than A; C is the fastest; D the safest;
+    # E ties A's speed with more collisions; F equals A exactly (neither dominates the other)
+    pts = [(8.0, 20.0), (6.0, 30.0), (10.0, 40.0), (2.0, 0.0), (8.0, 25.0), (8.0, 20.0)]
+    assert risk_levels.pareto_front(pts) == [True, False, True, True, False, True]
+    assert risk_levels.pareto_front([]) == []
+
+
+def test_levels_map_to_runs_and_commands():
+    ck = pathlib.Path("checkpoints")
+    assert risk_levels.run_dir(ck, "curved_road", "mean") == ck / "curved_road" / "qr-dqn"
+    assert risk_levels.run_dir(ck, "curved_road", "q1") == ck / "curved_road" / "cqr-dqn-pi"
+    assert risk_levels.run_dir(ck, "curved_road", "cvar:0.25") == ck / "risk" / "curved_road" / "cvar0.25"
+    assert risk_levels.train_command(ck, "pedestrian_crossing", "cvar:0.1") == (
+        "python -m jaxocc.train --agent cqr-dqn-pi --scenario pedestrian_crossing --steps 500000 "
+        "--set value=cvar:0.1 --out checkpoints/risk/pedestrian_crossing/cvar0.1 --no-progress")
+    # the shipped endpoints are exactly these levels' configs
+    for level, shipped in risk_levels.SHIPPED.items():
+        assert agents.config("cqr-dqn-pi", value=level) == agents.config(shipped)
+    with pytest.raises(ValueError, match="cvar level must be in"):
+        risk_levels.check_level("cvar:0")
+    with pytest.raises(ValueError, match="unknown value 'safe'"):
+        risk_levels.run_config("curved_road", "safe")
+
+
+@pytest.mark.slow
+def test_train_level_exports_a_policy_that_values_by_its_level(tmp_path):
+    policy_file = risk_levels.train_level(tmp_path, "pedestrian_crossing", "cvar:0.5", steps=160, settings=SMALL,
+                                          progress=False)
+    assert policy_file == tmp_path / "risk" / "pedestrian_crossing" / "cvar0.5" / "policy-seed0.msgpack"
+    run = json.loads((policy_file.parent / "run.json").read_text())
+    assert run["config"]["settings"]["value"] == "cvar:0.5" and "--set value=cvar:0.5" in run["command"]
+    policy = policies.load(policy_file)
+    assert policy.agent == "cqr-dqn-pi" and policy.config.value == "cvar:0.5"
+    # it acts greedily under CVaR_0.5 of its quantiles, not under the agent's default q_1
+    obs = jax.random.uniform(jax.random.PRNGKey(1), (256,) + policy.obs_shape)
+    table = np.asarray(agents.driving_actions(jaxocc.make("pedestrian_crossing").make_params()))
+    by_level = {v: dqn.DQN(policy.config.replace(value=v), len(table), table).act(policy.params, obs)
+                for v in ("cvar:0.5", "q1")}
+    np.testing.assert_array_equal(np.asarray(policy.act(obs)), np.asarray(by_level["cvar:0.5"]))
+    assert np.any(np.asarray(by_level["q1"]) != np.asarray(by_level["cvar:0.5"]))
+    # a second call finds the policy and trains nothing
+    mtime = policy_file.stat().st_mtime_ns
+    assert risk_levels.train_level(tmp_path, "pedestrian_crossing", "cvar:0.5", steps=160, settings=SMALL,
+                                   progress=False) == policy_file
+    assert policy_file.stat().st_mtime_ns == mtime
+
+
+@pytest.mark.slow
+def test_risk_part_evaluates_levels_and_planners_and_plots(tmp_path, capsys):
+    """The risk part on the shipped runs (two levels, 2,048 steps: 32 vector steps of 64 envs, so episodes end), and a missing level."""
+    ck = ROOT / "checkpoints"
+    report = ablations.main(["--parts", "risk", "--scenes", "pedestrian_crossing", "--risk-levels", "mean",
+                             "cvar:0.5", "--risk-steps", "2048", "--checkpoints", str(ck), "--out", str(tmp_path)])
+    rows = report["risk_levels"]["pedestrian_crossing"]
+    assert set(rows["levels"]) == {"mean", "cvar:0.5"} and set(rows["planners"]) == {"fixed", "naive", "aware"}
+    for s in list(rows["levels"].values()) + list(rows["planners"].values()):
+        assert s["episodes"] > 0 and 0.0 <= s["collision_pct"] <= 100.0 and s["v_bar"] > 0.0
+    assert any(s["pareto"] for s in rows["levels"].values())
+    saved = json.loads((tmp_path / "risk_levels.json").read_text())
+    assert saved["results"]["pedestrian_crossing"]["levels"]["mean"]["policy"].endswith("qr-dqn/policy-seed0.msgpack")
+    assert (tmp_path / "risk_pareto.png").stat().st_size > 10_000
+    assert not (tmp_path / "ablations.json").exists()  # the other parts did not run
+
+    empty = tmp_path / "empty"
+    report = ablations.main(["--parts", "risk", "--scenes", "curved_road", "--risk-levels", "cvar:0.1",
+                             "--risk-steps", "128", "--checkpoints", str(empty), "--out", str(tmp_path / "out")])
+    assert report["risk_levels"]["curved_road"]["levels"] == {"cvar:0.1": None}
+    assert "missing: train it with python -m jaxocc.train --agent cqr-dqn-pi" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--parts", "risky"], "unknown part"),
+    (["--parts", "risk", "--risk-levels", "cvar:2"], "cvar level must be in"),
+    (["--parts", "risk", "--risk-steps", "0"], "--risk-steps must be > 0"),
+])
+def test_bad_risk_arguments(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        ablations.main(argv)
+    assert message in capsys.readouterr().err
