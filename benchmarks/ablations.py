@@ -58,12 +58,12 @@ def sensitivity(env, params, hard, act, keys, steps, grid_n, hard_obs):
     from jaxocc import ablation
 
     values = ablation.default_values(params)
+    grad_fn = ablation.sensitivity_fn(env, params, keys, act, steps, hard_obs=hard_obs)
     start = time.perf_counter()
-    jax.block_until_ready(ablation.sensitivity(env, params, keys, act, steps, hard_obs=hard_obs))
+    jax.block_until_ready(grad_fn(values))
     compile_and_run = time.perf_counter() - start
     start = time.perf_counter()
-    ret, surv, d_ret, d_surv = jax.block_until_ready(
-        ablation.sensitivity(env, params, keys, act, steps, hard_obs=hard_obs))
+    (ret, surv), (d_ret, d_surv) = jax.block_until_ready(grad_fn(values))
     grad_seconds = time.perf_counter() - start
 
     hard_fn = jax.jit(lambda v: ablation.mean_return(env, hard, keys, act, steps, v, hard_obs=hard_obs))
@@ -243,14 +243,15 @@ def main(argv=None):
     return report
 
 
-# The arguments each part's results depend on: a rerun keeps (resumes) a part's results when
-# they are the same, and starts it afresh otherwise.
+# The arguments each part's results depend on. A rerun keeps (resumes) the results of a part it
+# runs with the same arguments and starts the part afresh otherwise; a part it does not run is
+# kept as it was, with its own arguments.
 PART_ARGS = {"sensitivity": ("keys", "steps", "temperature", "grid", "checkpoints"),
              "worst_case": ("keys", "steps", "search_temperature", "search_iters", "no_sumo")}
 
 
 def previous_report(path: pathlib.Path, args) -> dict:
-    """The report to extend: the one at `path`, minus each part whose arguments differ from args'."""
+    """The report to extend: the one at `path`, less each part that this run redoes."""
     try:
         old = json.loads(path.read_text())
     except (OSError, ValueError):
@@ -258,8 +259,12 @@ def previous_report(path: pathlib.Path, args) -> dict:
     report = {"command": "python -m benchmarks.ablations", "part_args": {}, "sensitivity": {}, "worst_case": {}}
     for part, fields in PART_ARGS.items():
         now = {f: str(getattr(args, f)) for f in fields}
+        before = old.get("part_args", {}).get(part)
+        if part.replace("_", "-") not in args.parts and before is not None:
+            report["part_args"][part], report[part] = before, old.get(part, {})
+            continue
         report["part_args"][part] = now
-        if old.get("part_args", {}).get(part) == now:
+        if before == now:
             report[part] = old.get(part, {})
     return report
 

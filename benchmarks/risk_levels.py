@@ -138,7 +138,7 @@ def plot_pareto(path, results: dict) -> pathlib.Path:
     import matplotlib.pyplot as plt
 
     scenes = list(results)
-    fig, axes = plt.subplots(1, len(scenes), figsize=(6.5 * len(scenes), 4.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(scenes), figsize=(max(8.0, 6.5 * len(scenes)), 4.8), squeeze=False)
     for ax, scene in zip(axes[0], scenes):
         levels = {lv: s for lv, s in results[scene]["levels"].items() if s is not None}
         v = [s["v_bar"] for s in levels.values()]
@@ -161,7 +161,7 @@ def plot_pareto(path, results: dict) -> pathlib.Path:
         ax.set_ylabel("collision rate (% of episodes)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper left")
-    fig.suptitle("Risk-level ablation: filled = on the Pareto front (faster and safer: down and right)")
+    fig.suptitle("Risk-level ablation. Filled: the levels' Pareto front (better is lower right)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -148,36 +148,27 @@ def mean_return(env, params, keys, policy, steps: int, values=None, gamma: float
     return jnp.mean(ret), jnp.mean(surv)
 
 
-def _value_and_jacobian(env, params, keys, values, policy, steps, gamma, hard_obs, difficulty):
-    params = params.replace(difficulty=difficulty)  # concrete inside the trace, for with_values
+def sensitivity_fn(env, params, keys, policy, steps: int, gamma: float = 1.0, hard_obs: bool = False):
+    """A compiled f(values) -> ((mean return, mean survival), (d return / d values, d survival /
+    d values)) over the episodes `keys` (K, 2) (or one key (2,)), one backward pass per call.
+
+    `policy` is act(obs) or a fixed action sequence (steps, 2), as for `smooth_return`. The
+    compiled program lives as long as f (no module-level cache holds it): call f twice to time
+    the pass without the compile."""
+    keys = jnp.asarray(keys)
 
     def f(v):
         return mean_return(env, params, keys, policy, steps, v, gamma, hard_obs)
 
-    return f(values), jax.jacrev(f)(values)
-
-
-_STATIC = ("env", "steps", "gamma", "hard_obs", "difficulty")
-_jacobian_of_policy = jax.jit(_value_and_jacobian, static_argnames=_STATIC + ("policy",))
-_jacobian_of_actions = jax.jit(_value_and_jacobian, static_argnames=_STATIC)
+    return jax.jit(lambda v: (f(v), jax.jacrev(f)(v)))
 
 
 def sensitivity(env, params, keys, policy, steps: int, values=None, gamma: float = 1.0,
                 hard_obs: bool = False):
     """(return, survival, d return / d values, d survival / d values) at `values` (default scene),
-    means over the episodes `keys` (K, 2) (or one key (2,)), from one backward pass.
-
-    `policy` is act(obs) or a fixed action sequence (steps, 2), as for `smooth_return`. The
-    compiled program is cached per (env, policy function, steps, gamma, hard_obs), so a second
-    call with the same act times the pass alone."""
+    means over the episodes `keys` (K, 2) (or one key (2,)): `sensitivity_fn` called once."""
     values = default_values(params) if values is None else values
-    keys = jnp.asarray(keys)
-    if callable(policy):
-        out = _jacobian_of_policy(env, params, keys, values, policy, steps, gamma, hard_obs, _difficulty(params))
-    else:
-        out = _jacobian_of_actions(env, params, keys, values, jnp.asarray(policy, jnp.float32), steps, gamma,
-                                   hard_obs, _difficulty(params))
-    (ret, surv), (d_ret, d_surv) = out
+    (ret, surv), (d_ret, d_surv) = sensitivity_fn(env, params, keys, policy, steps, gamma, hard_obs)(values)
     return ret, surv, d_ret, d_surv
 
 

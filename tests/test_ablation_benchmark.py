@@ -1,4 +1,5 @@
-"""The risk-level ablation: run layout, Pareto front, training a level, the study's main job."""
+"""`python -m benchmarks.ablations`: its differentiable parts (and their resume), and the risk-level
+ablation (run layout, Pareto front, training a level, the study's part)."""
 import json
 import pathlib
 
@@ -94,3 +95,36 @@ def test_bad_risk_arguments(argv, message, capsys):
     with pytest.raises(SystemExit):
         ablations.main(argv)
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_differentiable_parts_write_results_and_a_rerun_keeps_them(tmp_path, capsys):
+    """Sensitivity and worst case for the fixed planner (short settings); a rerun with the same
+    arguments keeps both parts' results, one with other --keys redoes the sensitivity only."""
+    argv = ["--parts", "sensitivity", "worst-case", "--scenes", "pedestrian_crossing", "--policies", "fixed",
+            "--keys", "2", "--steps", "10", "--grid", "3", "--search-iters", "3", "--no-sumo", "--out", str(tmp_path)]
+    report = ablations.main(argv)
+    row = report["sensitivity"]["pedestrian_crossing"]["fixed"]
+    assert set(row["d_return"]) == {"occluder_gap", "ped_speed", "ped_spawn_time", "ped_spawn_depth"}
+    assert all(np.isfinite(v) for v in row["d_return"].values())
+    assert row["rollouts"] == {"gradient": 2, "grid_sweep": 2 * 3 * 4}
+    wc = report["worst_case"]["pedestrian_crossing"]["fixed"]
+    assert len(wc["smooth_survival_trace"]) == 4 and pathlib.Path(wc["png"]).is_file()
+    assert (tmp_path / "ablation_sensitivity.png").is_file()
+    saved = json.loads((tmp_path / "ablations.json").read_text())
+    assert saved["sensitivity"] == json.loads(json.dumps(report["sensitivity"]))
+    capsys.readouterr()
+
+    again = ablations.main(argv)
+    out = capsys.readouterr().out
+    assert "sensitivity: kept" in out and "worst case: kept" in out
+    assert again["sensitivity"] == saved["sensitivity"] and again["worst_case"] == saved["worst_case"]
+
+    # other --keys for the sensitivity alone: it is redone, and the worst case is kept as it was
+    argv[argv.index("worst-case")] = "sensitivity"
+    other = ablations.main([a if a != "2" else "3" for a in argv])
+    assert "sensitivity: kept" not in capsys.readouterr().out
+    assert other["sensitivity"]["pedestrian_crossing"]["fixed"]["rollouts"]["gradient"] == 3
+    saved_again = json.loads((tmp_path / "ablations.json").read_text())
+    assert saved_again["worst_case"] == saved["worst_case"]
+    assert saved_again["part_args"]["worst_case"]["keys"] == "2" and saved_again["part_args"]["sensitivity"]["keys"] == "3"
