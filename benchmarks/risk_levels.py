@@ -143,8 +143,8 @@ def plot_pareto(path, results: dict) -> pathlib.Path:
         levels = {lv: s for lv, s in results[scene]["levels"].items() if s is not None}
         v = [s["v_bar"] for s in levels.values()]
         c = [s["collision_pct"] for s in levels.values()]
-        err = [[ci - lo for ci, (lo, _) in zip(c, (s["collision_pct_ci95"] for s in levels.values()))],
-               [hi - ci for ci, (_, hi) in zip(c, (s["collision_pct_ci95"] for s in levels.values()))]]
+        bounds = [s["collision_pct_ci95"] for s in levels.values()]
+        err = [[y - lo for y, (lo, _) in zip(c, bounds)], [hi - y for y, (_, hi) in zip(c, bounds)]]
         ax.errorbar(v, c, yerr=err, color="tab:blue", lw=1, capsize=3, zorder=2, label="CQR-DQN$_\\pi$ by value")
         for (lv, s), x, y in zip(levels.items(), v, c):
             ax.scatter([x], [y], s=55, zorder=3, edgecolor="tab:blue",
