@@ -180,7 +180,8 @@ def plot_sensitivity(path, results):
         width = 0.8 / max(1, len(policies))
         for j, pol in enumerate(policies):
             x = np.arange(len(names)) + j * width
-            ax.bar(x, [rows[pol]["d_return"][n] for n in names], width, label=f"{pol} (gradient)")
+            ax.bar(x, [rows[pol]["d_return"][n] for n in names], width, label=f"{pol} (gradient)",
+                   color=plt.cm.tab20(j % 20))
             ax.scatter(x, [rows[pol]["grid"][n]["d_return"] for n in names], color="k", s=10, zorder=3)
         ax.set_xticks(np.arange(len(names)) + 0.4 - width / 2)
         ax.set_xticklabels(names, rotation=20)
