@@ -13,6 +13,7 @@ three planners and every shipped agent (checkpoints/SCENE/AGENT/policy-seed0.msg
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import pathlib
 import time
@@ -28,10 +29,19 @@ from jaxocc.render import render
 
 def _show_frame(env, params, seed: int, steps: int):
     """Reset from `seed`, drive at 80% of the speed limit for `steps` steps; (state, obs)."""
-    obs, state = env.reset(jax.random.PRNGKey(seed), params)
-    action = jnp.array([0.8 * float(params.layout.speed_limit), 0.0])
-    for _ in range(steps):
-        obs, state, *_ = env.step(None, state, action, params)
+    return _drive(env, params, jax.random.PRNGKey(seed), steps)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 3))
+def _drive(env, params, key, steps: int):
+    obs, state = env.reset(key, params)
+    action = jnp.array([0.8, 0.0]) * jnp.array([params.layout.speed_limit, 1.0])
+
+    def body(carry, _):
+        obs, state, *_ = env.step(None, carry[1], action, params)
+        return (obs, state), None
+
+    (obs, state), _ = jax.lax.scan(body, (obs, state), None, length=steps)
     return state, obs
 
 

@@ -1,18 +1,29 @@
 """The demo main job and the throughput benchmark run for real, on small settings."""
 import json
+import pathlib
+import shutil
 import subprocess
 import sys
 
 import matplotlib.image
 import pytest
 
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
 
 @pytest.mark.slow
 def test_demo_renders_both_scenes_and_rolls_out(tmp_path):
+    """The demo, its table from a checkpoints folder of two shipped agents (one per family; the
+    SUMO main job's test loads all sixteen), the others marked missing."""
+    ck = tmp_path / "checkpoints"
+    for scene in ("pedestrian_crossing", "curved_road"):
+        for agent in ("qr-dqn", "cqr-sac-pi"):
+            (ck / scene / agent).mkdir(parents=True)
+            shutil.copy(ROOT / "checkpoints" / scene / agent / "policy-seed0.msgpack", ck / scene / agent)
     done = subprocess.run(
         [sys.executable, "-m", "jaxocc", "--out", str(tmp_path), "--envs", "8", "--steps", "40",
-         "--eval-steps", "64"],
-        capture_output=True, text=True, timeout=600,
+         "--eval-steps", "64", "--checkpoints", str(ck)],
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     assert done.returncode == 0, done.stderr
     results = json.loads((tmp_path / "rollout.json").read_text())
@@ -25,8 +36,8 @@ def test_demo_renders_both_scenes_and_rolls_out(tmp_path):
         assert scene in done.stdout
     table = json.loads((tmp_path / "table1_jax.json").read_text())["results"]
     for scene in ("pedestrian_crossing", "curved_road"):
-        assert {"fixed", "naive", "aware"} <= set(table[scene])
-    assert "| aware |" in done.stdout
+        assert set(table[scene]) == {"fixed", "naive", "aware", "qr-dqn", "cqr-sac-pi"}
+    assert "| aware |" in done.stdout and "| sac | missing" in done.stdout
 
 
 def test_demo_rejects_bad_arguments(tmp_path):
