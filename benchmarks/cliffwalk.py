@@ -31,7 +31,7 @@ def train(name: str, slip: float, chunks: int = 60, seed: int = 0, **overrides):
     from jaxocc.loop import Loop, LoopConfig, split_settings
 
     env, params = cliffwalk.CliffWalk(), cliffwalk.CliffParams(slip=slip)
-    quantiles = {} if agents.AGENTS[name][1].get("n_quantiles") == 1 else {"n_quantiles": N_QUANTILES}
+    quantiles = {} if agents.fixed_fields(name).get("n_quantiles") == 1 else {"n_quantiles": N_QUANTILES}
     loop_fields, agent_fields = split_settings({**SETTINGS, **quantiles, **overrides})
     agent = agents.make(name, env, params, **agent_fields)
     loop = Loop(env, params, agent, LoopConfig(**loop_fields))

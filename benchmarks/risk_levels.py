@@ -123,7 +123,7 @@ def evaluate(checkpoints: pathlib.Path, scenes, levels=LEVELS, steps: int = 10_0
             write()
         trained = {lv: s for lv, s in results[scene]["levels"].items() if s is not None}
         front = pareto_front([(s["v_bar"], s["collision_pct"]) for s in trained.values()])
-        for (lv, s), on in zip(trained.items(), front):
+        for s, on in zip(trained.values(), front):
             s["pareto"] = on
         write()
     return results

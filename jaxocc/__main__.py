@@ -27,15 +27,11 @@ from jaxocc import table
 from jaxocc.render import render
 
 
+@functools.partial(jax.jit, static_argnums=(0, 3))
 def _show_frame(env, params, seed: int, steps: int):
     """Reset from `seed`, drive at 80% of the speed limit for `steps` steps; (state, obs)."""
-    return _drive(env, params, jax.random.PRNGKey(seed), steps)
-
-
-@functools.partial(jax.jit, static_argnums=(0, 3))
-def _drive(env, params, key, steps: int):
-    obs, state = env.reset(key, params)
-    action = jnp.array([0.8, 0.0]) * jnp.array([params.layout.speed_limit, 1.0])
+    obs, state = env.reset(jax.random.PRNGKey(seed), params)
+    action = jnp.array([0.8 * params.layout.speed_limit, 0.0])
 
     def body(carry, _):
         obs, state, *_ = env.step(None, carry[1], action, params)
