@@ -126,7 +126,7 @@ def worst_case(env, params, hard, act, steps, n_random, iters, seed=0, hard_obs=
 
 
 def verify_in_sumo(scene, hard, values, key, policy_name, steps):
-    """Replay the found scene in SUMO with the same planner: whether it collides (None for an agent)."""
+    """Replay the found scene in SUMO with the same planner: whether it collides."""
     import jax
 
     from jaxocc import ablation
@@ -136,9 +136,7 @@ def verify_in_sumo(scene, hard, values, key, policy_name, steps):
 
     layout = ablation.with_values(hard, {n: float(v) for n, v in values.items()}).layout  # plain floats for SUMO
     env = make(scene)
-    act = load_policy(policy_name, env, hard) if policy_name in ("fixed", "naive", "aware") else None
-    if act is None:
-        return None
+    act = load_policy(policy_name, env, hard)
     with SumoEnv(scene, difficulty=int(hard.difficulty), layout=layout) as sumo:
         obs, _ = sumo.reset(seed=0, key=key)
         for _ in range(steps):
