@@ -7,7 +7,7 @@
 
 - Sensitivity. For each policy (the planners and every shipped agent by default) and scene, the
   mean smooth return and survival over `--keys` episodes, and their gradients with respect to
-  every scene parameter (`jaxocc.ablation`) at the default scene, from one backward pass. Beside
+  every scene parameter (`jaxocc.evaluation.ablation`) at the default scene, from one backward pass. Beside
   them, a grid sweep of the hard simulator over each parameter's valid range (`--grid` values
   each, the same episodes), whose slope at the default is read off by central differences of the
   neighbouring grid points. Both are timed (after compiling), and the rollout counts are given.
@@ -31,20 +31,33 @@ import json
 import pathlib
 import time
 
+import jax
+import jax.numpy as jnp
+import matplotlib
 import numpy as np
 
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from benchmarks import risk_levels  # noqa: E402
+from jaxocc.agents import planners, policies  # noqa: E402
+from jaxocc.evaluation import ablation  # noqa: E402
+from jaxocc.evaluation.table import AGENTS, PLANNERS, policy_path  # noqa: E402
+from jaxocc.files import atomic_write  # noqa: E402
+from jaxocc.sim import render  # noqa: E402
+from jaxocc.sim.env import make  # noqa: E402
+from jaxocc.sim.scenes import SCENES  # noqa: E402
+from sumo_bridge.env import SumoEnv  # noqa: E402
+from sumo_bridge.evaluation import load_policy  # noqa: E402
+
 DEFAULT_OUT = pathlib.Path("benchmarks/results")
-SCENES = ("pedestrian_crossing", "curved_road")
 PARTS = ("sensitivity", "worst-case", "risk")
 
 
 def policy_act(name: str, env, params, checkpoints: pathlib.Path):
     """act(obs) for a planner name or a shipped agent's name. Planners read the hard observation
     (`smooth_return(..., hard_obs=True)`), networks the smooth one."""
-    from jaxocc import planners, policies
-    from jaxocc.table import policy_path
-
-    if name in planners.PLANNERS:
+    if name in PLANNERS:
         return planners.for_env(name, env, params)
     policy = policies.load(policy_path(checkpoints, env.name, name))
     return lambda obs: policy.act(obs[None])[0]
@@ -52,11 +65,6 @@ def policy_act(name: str, env, params, checkpoints: pathlib.Path):
 
 def sensitivity(env, params, hard, act, keys, steps, grid_n, hard_obs):
     """Gradients from one backward pass and slopes from a hard grid sweep, both timed."""
-    import jax
-    import jax.numpy as jnp
-
-    from jaxocc import ablation
-
     values = ablation.default_values(params)
     grad_fn = ablation.sensitivity_fn(env, params, keys, act, steps, hard_obs=hard_obs)
     start = time.perf_counter()
@@ -94,11 +102,6 @@ def sensitivity(env, params, hard, act, keys, steps, grid_n, hard_obs):
 
 def worst_case(env, params, hard, act, steps, n_random, iters, seed=0, hard_obs=True):
     """Search from an episode the policy survives; verify in the hard simulator; random baseline."""
-    import jax
-    import jax.numpy as jnp
-
-    from jaxocc import ablation
-
     values = ablation.default_values(params)
     names = tuple(values)
     surv_hard = jax.jit(lambda v, k: ablation.smooth_return(env, ablation.with_values(hard, v), k, act, steps)[1])
@@ -127,13 +130,6 @@ def worst_case(env, params, hard, act, steps, n_random, iters, seed=0, hard_obs=
 
 def verify_in_sumo(scene, hard, values, key, policy_name, steps):
     """Replay the found scene in SUMO with the same planner: whether it collides."""
-    import jax
-
-    from jaxocc import ablation
-    from jaxocc.env import make
-    from sumo_bridge.env import SumoEnv
-    from sumo_bridge.evaluation import load_policy
-
     layout = ablation.with_values(hard, {n: float(v) for n, v in values.items()}).layout  # plain floats for SUMO
     env = make(scene)
     act = load_policy(policy_name, env, hard)
@@ -148,27 +144,18 @@ def verify_in_sumo(scene, hard, values, key, policy_name, steps):
 
 def render_collision(path, env, hard, values, key, act, steps):
     """PNG of the found scene in the hard simulator at the step it collides (or its last)."""
-    import jax
-
-    from jaxocc import ablation, render
-
     p = ablation.with_values(hard, values)
     obs, state = env.reset(key, p)
-    step = jax.jit(lambda s, o: env.step(None, s, act(o), p))
+    step = jax.jit(lambda s, o: env.step_env(None, s, act(o), p))
     for _ in range(steps):
-        new_obs, new_state, _, done, info = step(state, obs)
-        if bool(done):
+        new_obs, new_state, _, terminated, info = step(state, obs)
+        if bool(terminated | info["truncated"]):
             return render.render(path, env, new_state, new_obs, p)
         obs, state = new_obs, new_state
     return render.render(path, env, state, obs, p)
 
 
 def plot_sensitivity(path, results):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     scenes = list(results)
     fig, axes = plt.subplots(1, len(scenes), figsize=(7 * len(scenes), 4.5), squeeze=False)
     for ax, scene in zip(axes[0], scenes):
@@ -221,9 +208,6 @@ def main(argv=None):
     bad = [s for s in args.scenes if s not in SCENES]
     if bad:
         parser.error(f"unknown scene(s) {', '.join(bad)}; valid scenes: {', '.join(SCENES)}")
-
-    from benchmarks import risk_levels
-
     levels = args.risk_levels or list(risk_levels.LEVELS)
     if "risk" in args.parts:
         try:
@@ -270,16 +254,11 @@ def previous_report(path: pathlib.Path, args) -> dict:
 
 def differentiable_parts(parser, args) -> dict:
     """The sensitivity and worst-case parts of `main` (those in args.parts)."""
-    import jax
-
-    import jaxocc
-    from jaxocc.table import AGENTS, PLANNERS, policy_path
-
     path = args.out / "ablations.json"
     report = previous_report(path, args)
     keys = jax.random.split(jax.random.PRNGKey(0), args.keys)
     for scene in args.scenes:
-        env = jaxocc.make(scene)
+        env = make(scene)
         params = env.make_params(difficulty=5, smooth=True, temperature=args.temperature)
         search = env.make_params(difficulty=5, smooth=True, temperature=args.search_temperature)
         hard = env.make_params(difficulty=5)
@@ -299,7 +278,7 @@ def differentiable_parts(parser, args) -> dict:
                   + ", ".join(f"d/d{n} {v:+.2f} (grid {row['grid'][n]['d_return']:+.2f})" for n, v in row["d_return"].items())
                   + f" | gradient {row['seconds']['gradient_pass']:.3f} s, grid {row['seconds']['grid_sweep']:.3f} s",
                   flush=True)
-            path.write_text(json.dumps(report, indent=2))
+            atomic_write(path, json.dumps(report, indent=2))
         done = report["worst_case"].setdefault(scene, {})
         for name in [n for n in names if n in PLANNERS] if "worst-case" in args.parts else ():
             if name in done:
@@ -321,10 +300,10 @@ def differentiable_parts(parser, args) -> dict:
                   f"{wc['smooth_survival_trace'][-1]:.3f}; hard survival {wc['hard_survival_at_start']:.0f} -> "
                   f"{wc['hard_survival_found']:.0f}; random scenes collide {wc['random_hard_collision_pct']:.0f}%"
                   + (f"; SUMO collision {wc['sumo']['collision']}" if wc.get("sumo") else ""), flush=True)
-            path.write_text(json.dumps(report, indent=2))
+            atomic_write(path, json.dumps(report, indent=2))
     if "sensitivity" in args.parts:
         plot_sensitivity(args.out / "ablation_sensitivity.png", report["sensitivity"])
-    path.write_text(json.dumps(report, indent=2))
+    atomic_write(path, json.dumps(report, indent=2))
     print(f"wrote {path}" + (f" and {args.out / 'ablation_sensitivity.png'}" if "sensitivity" in args.parts else ""))
     return report
 

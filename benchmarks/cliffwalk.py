@@ -15,6 +15,17 @@ import json
 import pathlib
 import time
 
+import jax
+import matplotlib
+import numpy as np
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from jaxocc import agents  # noqa: E402
+from jaxocc.sim import cliffwalk  # noqa: E402
+from jaxocc.training.loop import Loop, LoopConfig, split_settings  # noqa: E402
+
 DEFAULT_OUT = pathlib.Path("benchmarks/results")
 # The cliff-walk settings (tests/test_dqn.py trains with them too, through `train`).
 SETTINGS = dict(gamma=0.99, lr=1e-3, num_envs=16, batch_size=64, buffer_size=50_000, learning_starts=1_000,
@@ -25,11 +36,6 @@ N_QUANTILES = 64  # for the distributional agents
 def train(name: str, slip: float, chunks: int = 60, seed: int = 0, **overrides):
     """Train agent `name` on the cliff walk with slip `slip`: (agent, train state, env params).
     `overrides` replace SETTINGS fields."""
-    import jax
-
-    from jaxocc import agents, cliffwalk
-    from jaxocc.loop import Loop, LoopConfig, split_settings
-
     env, params = cliffwalk.CliffWalk(), cliffwalk.CliffParams(slip=slip)
     quantiles = {} if agents.fixed_fields(name).get("n_quantiles") == 1 else {"n_quantiles": N_QUANTILES}
     loop_fields, agent_fields = split_settings({**SETTINGS, **quantiles, **overrides})
@@ -43,10 +49,6 @@ def train(name: str, slip: float, chunks: int = 60, seed: int = 0, **overrides):
 
 
 def run(name: str, slip: float, chunks: int, seed: int) -> dict:
-    import numpy as np
-
-    from jaxocc import cliffwalk
-
     env = cliffwalk.CliffWalk()
     start = time.perf_counter()
     agent, ts, params = train(name, slip, chunks, seed)
@@ -80,8 +82,6 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.chunks <= 0 or any(not 0.0 <= p <= 1.0 for p in args.slips):
         parser.error("--chunks must be > 0 and slips in [0, 1]")
-    from jaxocc import agents
-
     for name in args.agents:
         if agents.family(name) != "dqn":
             parser.error(f"the cliff walk is discrete: use DQN-family agents, not {name!r}")  # a clear error for an unknown name, before any training
@@ -101,12 +101,6 @@ def main(argv=None):
 
 
 def plot(results, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
     slips = sorted({r["slip"] for r in results})
     fig, axes = plt.subplots(1, len(slips), figsize=(5 * len(slips), 4), squeeze=False)
     for ax, slip in zip(axes[0], slips):

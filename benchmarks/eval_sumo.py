@@ -22,8 +22,14 @@ import pathlib
 import sys
 import time
 
-from jaxocc import metrics
-from jaxocc.table import AGENTS, DEFAULT_CHECKPOINTS, METRICS, PLANNERS, SCENES, policy_path
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from jaxocc.agents.policies import PolicyFileError, policy_for
+from jaxocc.evaluation import metrics
+from jaxocc.evaluation.table import AGENTS, DEFAULT_CHECKPOINTS, METRICS, PLANNERS, SCENES, policy_path
+from jaxocc.sim.env import make
+from sumo_bridge import evaluation
+from sumo_bridge.binaries import SumoNotFoundError, binary, libsumo
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results/sumo")
 DEFAULT_EPISODES = 60
@@ -62,9 +68,6 @@ def policies_for(args) -> dict:
 
 def check_policies(plan: dict, difficulty: int) -> None:
     """Load every policy once here, so a bad file fails before any SUMO starts."""
-    from jaxocc.env import make
-    from jaxocc.evaluate import policy_for
-
     for scene, chosen in plan.items():
         env = make(scene)
         params = env.make_params(difficulty=difficulty)
@@ -113,10 +116,6 @@ def main(argv=None):
     if not 1 <= args.difficulty <= 5:
         parser.error("--difficulty must be in 1..5")
 
-    from jaxocc.policies import PolicyFileError
-    from sumo_bridge import evaluation
-    from sumo_bridge.binaries import SumoNotFoundError, binary, libsumo
-
     try:
         binary("sumo"), binary("netconvert"), libsumo()
         plan = policies_for(args)
@@ -137,8 +136,6 @@ def main(argv=None):
     if args.no_progress:
         records = evaluation.run(episodes, jsonl, args.workers)
     else:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
         with Progress(TextColumn("SUMO episodes"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()) as bar:
             task = bar.add_task("sumo", total=len(episodes), completed=resumed)
             records = evaluation.run(episodes, jsonl, args.workers, on_record=lambda rec, pool: bar.advance(task))

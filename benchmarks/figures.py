@@ -16,13 +16,21 @@ import argparse
 import json
 import pathlib
 
+import jax
+import matplotlib
 import numpy as np
 
-from jaxocc.table import AGENTS, PLANNERS, policy_path
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from jaxocc.agents.policies import policy_for  # noqa: E402
+from jaxocc.evaluation import evaluate  # noqa: E402
+from jaxocc.evaluation.table import AGENTS, PLANNERS, policy_path  # noqa: E402
+from jaxocc.sim.env import make  # noqa: E402
+from jaxocc.sim.scenes import SCENES  # noqa: E402
 
 DEFAULT_CHECKPOINTS = pathlib.Path("checkpoints")
 DEFAULT_OUT = pathlib.Path("benchmarks/results")
-SCENES = ("pedestrian_crossing", "curved_road")
 CURVES = (("mean_return", "mean return"), ("collision_rate", "collision rate"), ("mean_speed", "speed (m/s)"))
 
 
@@ -54,8 +62,6 @@ def smooth(x, window=5):
 
 
 def plot_training_curves(checkpoints: pathlib.Path, path: pathlib.Path) -> int:
-    import matplotlib.pyplot as plt
-
     fig, axes = plt.subplots(len(SCENES), len(CURVES), figsize=(15, 4.2 * len(SCENES)), squeeze=False)
     n_runs = 0
     for row, scene in enumerate(SCENES):
@@ -81,12 +87,6 @@ def plot_training_curves(checkpoints: pathlib.Path, path: pathlib.Path) -> int:
 
 
 def plot_behaviour(checkpoints: pathlib.Path, path: pathlib.Path, steps: int) -> list:
-    import jax
-    import matplotlib.pyplot as plt
-
-    from jaxocc import evaluate
-    from jaxocc.env import make
-
     names = list(PLANNERS) + [a for a in AGENTS if any(policy_path(checkpoints, s, a).exists() for s in SCENES)]
     fig, axes = plt.subplots(len(names), len(SCENES), figsize=(13, 1.6 * len(names) + 1), squeeze=False)
     for col, scene in enumerate(SCENES):
@@ -99,17 +99,17 @@ def plot_behaviour(checkpoints: pathlib.Path, path: pathlib.Path, steps: int) ->
             if name not in PLANNERS and not policy.exists():
                 ax.text(0.5, 0.5, "missing", ha="center", va="center", transform=ax.transAxes)
             else:
-                act = evaluate.policy_for(str(policy), env, params)
-                log = evaluate.rollout(act, env, params, steps, 64, jax.random.PRNGKey(0),
+                act = policy_for(str(policy), env, params)
+                log = evaluate.evaluation_log(act, env, params, steps, 64, jax.random.PRNGKey(0),
                                        extra=("progress", "lateral_offset"))
                 pts = ax.scatter(log["progress"].ravel(), log["lateral_offset"].ravel(),
                                  c=log["speed"].ravel(), s=2, cmap="viridis", vmin=0.0,
-                                 vmax=float(lay.speed_limit) + 2.0)
+                                 vmax=float(lay.road.speed_limit) + 2.0)
                 fig.colorbar(pts, ax=ax, label="m/s", pad=0.01)
-            ax.set_xlim(0.0, float(lay.road_length))
+            ax.set_xlim(0.0, float(lay.road.length))
             ax.set_ylim(-1.8, 1.8)
-            if lay.has_crosswalk:
-                ax.axvspan(float(lay.crosswalk_s), float(lay.crosswalk_s) + float(lay.crosswalk_width),
+            if lay.crosswalk is not None:
+                ax.axvspan(float(lay.crosswalk.s), float(lay.crosswalk.s) + float(lay.crosswalk.width),
                            color="grey", alpha=0.3)
             ax.set_ylabel(f"{name}\nl (m)")
             if row == 0:
@@ -130,9 +130,6 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.episodes_steps <= 0:
         parser.error("--episodes-steps must be > 0")
-    import matplotlib
-
-    matplotlib.use("Agg")
     args.out.mkdir(parents=True, exist_ok=True)
     n = plot_training_curves(args.checkpoints, args.out / "training_curves.png")
     print(f"wrote {args.out / 'training_curves.png'} ({n} runs)")

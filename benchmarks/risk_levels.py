@@ -23,6 +23,17 @@ import json
 import pathlib
 import sys
 
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from jaxocc import agents  # noqa: E402
+from jaxocc.agents.planners import PLANNERS  # noqa: E402
+from jaxocc.evaluation.evaluate import evaluate as evaluate_policy  # noqa: E402
+from jaxocc.files import atomic_write  # noqa: E402
+from jaxocc.training import RunConfig, train  # noqa: E402
+
 LEVELS = ("mean", "cvar:0.5", "cvar:0.25", "cvar:0.1", "q1")
 SHIPPED = {"mean": "qr-dqn", "q1": "cqr-dqn-pi"}  # levels whose run is a shipped agent's
 PLANNER_MARKERS = {"fixed": "x", "naive": "+", "aware": "*"}
@@ -31,8 +42,6 @@ TRAIN_STEPS = 500_000
 
 def check_level(level: str) -> str:
     """`level` if it is a value spec (mean, cvar:ALPHA, q1, q:K); ValueError saying why otherwise."""
-    from jaxocc import agents
-
     agents.config("cqr-dqn-pi", value=level)
     return level
 
@@ -45,9 +54,7 @@ def run_dir(checkpoints: pathlib.Path, scene: str, level: str) -> pathlib.Path:
 
 
 def run_config(scene: str, level: str, steps: int = TRAIN_STEPS, settings: tuple = ()):
-    """The `jaxocc.train.RunConfig` of `level` (plus extra `settings` overrides)."""
-    from jaxocc.train import RunConfig
-
+    """The `jaxocc.training.RunConfig` of `level` (plus extra `settings` overrides)."""
     check_level(level)
     if level in SHIPPED:
         return RunConfig(agent=SHIPPED[level], scenario=scene, steps=steps, settings=tuple(sorted(settings))).validate()
@@ -67,14 +74,12 @@ def train_level(checkpoints: pathlib.Path, scene: str, level: str, steps: int = 
                 settings: tuple = (), progress: bool = True) -> pathlib.Path:
     """Train `level` on `scene` into its run directory unless its policy exists; a run that was
     stopped resumes from its checkpoint. Returns the policy file."""
-    from jaxocc import train
-
     out = run_dir(checkpoints, scene, level)
     policy = out / "policy-seed0.msgpack"
     if policy.exists():
         return policy
     cfg = run_config(scene, level, steps, settings)
-    train.train(cfg, out, resume=(out / "checkpoint.msgpack").exists(), progress=progress,
+    train(cfg, out, resume=(out / "checkpoint.msgpack").exists(), progress=progress,
                 command=train_command(checkpoints, scene, level, steps))
     return policy
 
@@ -90,17 +95,14 @@ def evaluate(checkpoints: pathlib.Path, scenes, levels=LEVELS, steps: int = 10_0
     planner: {scene: {"levels": {level: summary | None}, "planners": {name: summary}}}. A level
     without a policy file is None, with the command that trains it logged. `out` (JSON) is
     rewritten after every evaluation."""
-    from jaxocc.evaluate import evaluate as evaluate_policy
-    from jaxocc.table import PLANNERS
-
     for level in levels:
         check_level(level)
     results = {}
 
     def write():
         if out is not None:
-            pathlib.Path(out).write_text(json.dumps({"command": "python -m benchmarks.ablations --parts risk",
-                                                     "steps": steps, "results": results}, indent=2))
+            atomic_write(out, json.dumps({"command": "python -m benchmarks.ablations --parts risk",
+                                          "steps": steps, "results": results}, indent=2))
 
     for scene in scenes:
         results[scene] = {"levels": {}, "planners": {}}
@@ -132,11 +134,6 @@ def evaluate(checkpoints: pathlib.Path, scenes, levels=LEVELS, steps: int = 10_0
 def plot_pareto(path, results: dict) -> pathlib.Path:
     """The Pareto plot: collision % against mean speed per level (95% Wilson bars), the levels
     joined from mean to q1, the front's points filled; the planners as black reference marks."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     scenes = list(results)
     fig, axes = plt.subplots(1, len(scenes), figsize=(max(8.0, 6.5 * len(scenes)), 4.8), squeeze=False)
     for ax, scene in zip(axes[0], scenes):

@@ -5,14 +5,14 @@
 Evaluates the three planners and every shipped agent (DIR/SCENE/AGENT/policy-seed0.msgpack, by
 default under checkpoints/) with `jaxocc.evaluate` at difficulty 5, prints the table as Markdown
 (each cell "ours (paper)"), and writes OUT/table1_jax.json, rewritten after every evaluation.
-An agent without a policy file is marked missing, never filled in. (`jaxocc/table.py` does the work.)
+An agent without a policy file is marked missing, never filled in. (`jaxocc/evaluation/table.py` does the work.)
 """
 from __future__ import annotations
 
 import argparse
 import pathlib
 
-from jaxocc.table import DEFAULT_CHECKPOINTS, evaluate_all, markdown
+from jaxocc.evaluation.table import DEFAULT_CHECKPOINTS, evaluate_all, markdown
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results")
 

@@ -3,16 +3,16 @@
     python -m benchmarks.throughput [--batch-sizes 1 64 1024 4096] [--devices 1 2] [--out FILE]
     python -m benchmarks.throughput --sumo [--sumo-steps 2000] [--workers 2]
 
-A step is a full auto-reset step (`jaxocc.AutoReset` under `jax.vmap`): ego motion on 10 sub-steps
+A step is a full auto-reset step (`Env.step` under `jax.vmap`, driven by `jaxocc.sim.rollout`): ego motion on 10 sub-steps
 with collision checks, pedestrians, the reward, and the whole 4-channel observation (both OGM
 frames, the road raster, the speed plane), plus a fresh episode and its observation for every env.
 Actions are uniform over the action box. Steps run inside one `lax.scan` per call; the figure is
 the best of `--repeats` timed calls after a compile call. With 2 devices the env axis is sharded
 over 2 XLA host devices (`--xla_force_host_platform_device_count=2`), each in its own process.
 
-Two more figures follow, on one device: the same step when info["final_obs"] is used too (a
+Two more figures follow, on one device: the same step when info["final_observation"] is used too (a
 learner needs it on truncation; otherwise XLA skips it), and a reference: 1024 envs taking a
-finite 720-beam LIDAR scan (`Env.scan`) and nothing else.
+finite 720-beam LIDAR scan (`jaxocc.sim.observation.scan`) and nothing else.
 
 With --sumo, the same run adds the SUMO figures and the JAX/SUMO ratios:
 - `SumoEnv` env-steps/s (a full step: 10 SUMO steps with moveToXY and our collision check, the
@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing as mp
 import os
 import pathlib
 import platform
@@ -32,6 +33,10 @@ import subprocess
 import sys
 import time
 
+import numpy as np
+
+# jax, and the modules that import it, are imported inside the functions: a spawned SUMO worker
+# re-imports this module, and JAX reads JAX_PLATFORMS (set by `_sumo_worker`) when it is imported.
 DEFAULT_OUT = pathlib.Path("benchmarks/results/throughput.json")
 
 
@@ -41,58 +46,54 @@ def measure(scene: str, batch: int, steps: int, repeats: int, final_obs: bool = 
     With final_obs the finished episodes' last observations are used too (a learner needs them
     to bootstrap truncated episodes); otherwise XLA does not compute them.
     """
-    import jax
-    import jax.numpy as jnp
+    import jax  # not at the top: see the note there
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
     import jaxocc
+    from jaxocc.sim import rollout
 
     env = jaxocc.make(scene)
-    auto = jaxocc.AutoReset(env)
     params = env.make_params(difficulty=5)
     devices = jax.devices()
     if batch % len(devices):
         raise ValueError(f"batch {batch} does not split over {len(devices)} devices")
     sharding = NamedSharding(Mesh(devices, ("env",)), PartitionSpec("env"))
-    lo = jnp.array([params.dynamics.v_f_range[0], params.dynamics.l_f_range[0]])
-    hi = jnp.array([params.dynamics.v_f_range[1], params.dynamics.l_f_range[1]])
-    step = jax.vmap(auto.step, in_axes=(0, 0, 0, None))
+    space = env.action_space(params)
 
-    def body(state, key):
-        k_act, k_env = jax.random.split(key)
-        action = jax.random.uniform(k_act, (batch, 2), minval=lo, maxval=hi)
-        obs, state, reward, done, info = step(jax.random.split(k_env, batch), state, action, params)
-        total = obs.sum() + reward.sum() + done.sum()
-        if final_obs:
-            total = total + info["final_obs"].sum()
-        return state, total
+    def act(obs, key):
+        return jax.random.uniform(key, (batch, 2), minval=space.low, maxval=space.high)
+
+    def record(obs, reward, terminated, truncated, info):
+        total = obs.sum() + reward.sum() + (terminated | truncated).sum()
+        return total + info["final_observation"].sum() if final_obs else total
 
     @jax.jit
-    def run(state, key):
-        return jax.lax.scan(body, state, jax.random.split(key, steps))
+    def run(carry, key):
+        return rollout.rollout(env, params, act, None, key, steps, record, carry=carry)
 
     keys = jax.device_put(jax.random.split(jax.random.PRNGKey(0), batch), sharding)
-    _, state = jax.jit(jax.vmap(auto.reset, in_axes=(0, None)), out_shardings=sharding)(keys, params)
-    state, out = jax.block_until_ready(run(state, jax.random.PRNGKey(1)))
+    carry = jax.jit(jax.vmap(env.reset, in_axes=(0, None)), out_shardings=sharding)(keys, params)
+    carry, out = jax.block_until_ready(run(carry, jax.random.PRNGKey(1)))
     best = float("inf")
     for i in range(repeats):
         start = time.perf_counter()
-        state, out = jax.block_until_ready(run(state, jax.random.PRNGKey(2 + i)))
+        carry, out = jax.block_until_ready(run(carry, jax.random.PRNGKey(2 + i)))
         best = min(best, time.perf_counter() - start)
     return batch * steps / best
 
 
 def measure_scan(scene: str, batch: int, repeats: int) -> float:
     """Scans/s of a finite 720-beam LIDAR over `batch` envs (reference)."""
-    import jax
+    import jax  # not at the top: see the note there
 
     import jaxocc
+    from jaxocc.sim import observation
 
     env = jaxocc.make(scene)
     params = env.make_params(difficulty=5)
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
     _, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
-    scan = jax.jit(jax.vmap(lambda s: env.scan(s, params)))
+    scan = jax.jit(jax.vmap(lambda s: observation.scan(s, params)))
     jax.block_until_ready(scan(state))
     best = float("inf")
     for _ in range(repeats):
@@ -104,7 +105,7 @@ def measure_scan(scene: str, batch: int, repeats: int) -> float:
 
 def worker(args) -> dict:
     """Run in a process whose XLA_FLAGS fix the device count; return the figures."""
-    import jax
+    import jax  # not at the top: see the note there
 
     results = {}
     for scene in args.scenes:
@@ -127,9 +128,7 @@ def worker(args) -> dict:
 
 def sumo_env_rate(scene: str, steps: int) -> float:
     """SumoEnv env-steps/s over `steps` steps (after one untimed episode that compiles)."""
-    import numpy as np
-
-    from sumo_bridge.env import SumoEnv
+    from sumo_bridge.env import SumoEnv  # not at the top: see the note there
 
     action = np.array([8.0, 0.0], np.float32)
     with SumoEnv(scene, difficulty=5) as env:
@@ -150,7 +149,7 @@ def sumo_env_rate(scene: str, steps: int) -> float:
 
 def raw_libsumo_rate(scene: str, transitions: int, per_episode: int = 30) -> float:
     """Raw libsumo transitions/s of `scene`: reload and actors per episode, 10 SUMO steps each."""
-    from jaxocc.dynamics import EgoState
+    from jaxocc.sim.dynamics import EgoState  # not at the top: see the note there
     from sumo_bridge.env import SumoEnv
 
     with SumoEnv(scene, difficulty=5) as env:
@@ -181,8 +180,6 @@ def _sumo_worker(job):
 
 def sumo_figures(scenes, steps: int, workers: int) -> dict:
     """SumoEnv rates (one process; `workers` processes at once) and raw libsumo rates per scene."""
-    import multiprocessing as mp
-
     out = {}
     for scene in scenes:
         row = {"sumo_env_1_process": sumo_env_rate(scene, steps),
@@ -225,16 +222,16 @@ def main(argv=None):
     if args.worker:
         print(json.dumps(worker(args)))
         return None
-    import jaxocc  # noqa: F401  (fail early with a clear import error)
+    import jaxocc  # noqa: F401  (fail early with a clear import error; not at the top: see the note there)
 
     shared = ["--scenes", *args.scenes, "--batch-sizes", *map(str, args.batch_sizes),
               "--steps", str(args.steps), "--repeats", str(args.repeats)]
     by_devices = {str(n): run_with_devices(n, shared) for n in args.devices}
-    from jaxocc.ogm import GridParams
+    from jaxocc.sim.ogm import GridParams
 
     grid = GridParams()
     report = {
-        "what": "env-steps/s of jaxocc.AutoReset under vmap (full step incl. both OGM frames), difficulty 5",
+        "what": "env-steps/s of Env.step (auto-reset) under vmap (full step incl. both OGM frames), difficulty 5",
         "grid": {"size": grid.size, "resolution_m": grid.resolution, "behind_m": grid.behind,
                  "max_range_m": grid.max_range, "rays": "exact, one per cell centre and surface sample",
                  "box_samples": grid.box_samples, "ped_samples": grid.ped_samples,

@@ -16,17 +16,18 @@ import pathlib
 import platform
 import time
 
+import jax
+
+from jaxocc.training import RunConfig
+from jaxocc.training.run import Run
+
 DEFAULT_OUT = pathlib.Path("benchmarks/results")
 AGENT_OF_FAMILY = {"dqn": "qr-dqn", "sac": "qr-sac"}
 PAPER_STEPS = 500_000
 
 
 def measure(agent: str, scenario: str, chunks: int) -> dict:
-    import jax
-
-    from jaxocc import train
-
-    run = train.Run(train.RunConfig(agent=agent, scenario=scenario, steps=PAPER_STEPS))
+    run = Run(RunConfig(agent=agent, scenario=scenario, steps=PAPER_STEPS))
     start = time.perf_counter()
     ts = run.init()
     ts, m = run.train_chunk(ts)  # compiles; also fills the buffer past learning_starts
@@ -57,8 +58,6 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.chunks <= 0:
         parser.error("--chunks must be > 0")
-    import jax
-
     results = []
     print(f"{'agent':8s} {'scene':20s} {'env-steps/s':>12s} {'updates/s':>10s} {'500k run (min)':>15s}")
     for fam in args.families:

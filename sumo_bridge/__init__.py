@@ -6,6 +6,7 @@
     obs, reward, terminated, truncated, info = env.step(action)   # (v_f m/s, l_f m)
 """
 from sumo_bridge.binaries import SumoNotFoundError
+from sumo_bridge.env import SumoEnv, SumoError
 from sumo_bridge.network import Network, NetworkBuildError, build
 
-__all__ = ["SumoNotFoundError", "Network", "NetworkBuildError", "build"]
+__all__ = ["SumoEnv", "SumoError", "SumoNotFoundError", "Network", "NetworkBuildError", "build"]

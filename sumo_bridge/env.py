@@ -10,7 +10,7 @@ What comes from where:
 - The episode's random scene (ego speed, pedestrians' spawn time, place and speed, the stopped
   car) is sampled by the JAX env's own `initial_state`, so both simulators draw from one
   distribution and a seed gives the same scene in both.
-- The ego follows jaxocc's Frenet trajectory (`jaxocc.dynamics.substep`) on every 0.1 s SUMO
+- The ego follows jaxocc's Frenet trajectory (`jaxocc.sim.dynamics.substep`) on every 0.1 s SUMO
   step: it is placed with `vehicle.moveToXY` (keepRoute=2) and has SUMO's speed and lane-change
   safety off (speed mode 0, lane-change mode 0), so nothing in SUMO stops it from colliding.
 - Pedestrians are SUMO persons moved by SUMO's striping model. They depart at the sampled time
@@ -19,9 +19,12 @@ What comes from where:
 - The OGM is ray-cast by the jaxocc ray caster (`Env.observe`) from the poses and sizes SUMO
   reports: persons, the parked occluder, the stopped car, the barrier polygon (its vertices'
   centroid and mean radius), and the ego itself.
-- Collisions are jaxocc's footprint check (`Env.collides`) on every SUMO step, the ground truth.
+- Collisions are jaxocc's footprint check (`jaxocc.sim.collision.collides`) on every SUMO step, the ground truth.
   SUMO's own collision report (`--collision.check-junctions`, action warn) is kept beside it in
   info["sumo_collision"].
+
+The module is about 340 lines because it is one class that owns one libsumo session (start,
+scene insertion, the step, reading poses back), whose parts share that session's state.
 
 One SUMO runs per process (libsumo is a process-wide singleton): a second open SumoEnv in the
 same process is refused. Parallel evaluation uses worker processes (`sumo_bridge.evaluation`).
@@ -32,15 +35,16 @@ import math
 import os
 import pathlib
 
+import gymnasium
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxocc import dynamics, reward, road
-from jaxocc.actors import Pedestrians
-from jaxocc.dynamics import EgoState
-from jaxocc.env import make
-from jaxocc.ogm import GridParams
+from jaxocc.sim import collision, dynamics, reward, road
+from jaxocc.sim.actors import Pedestrians
+from jaxocc.sim.dynamics import EgoState
+from jaxocc.sim.env import make
+from jaxocc.sim.ogm import GridParams
 from sumo_bridge import network
 from sumo_bridge.binaries import binary, libsumo
 
@@ -56,6 +60,13 @@ class SumoError(RuntimeError):
 _OPEN = {"env": None}
 
 
+def _box(space) -> gymnasium.spaces.Box:
+    """A gymnax Box as a Gymnasium Box (float32)."""
+    low = np.broadcast_to(np.asarray(space.low, np.float32), space.shape)
+    high = np.broadcast_to(np.asarray(space.high, np.float32), space.shape)
+    return gymnasium.spaces.Box(low, high, space.shape, np.float32)
+
+
 def _yaw(angle_deg: float) -> float:
     """jaxocc yaw (rad) of a SUMO heading (degrees, 0 = north, clockwise)."""
     return math.radians(90.0 - angle_deg)
@@ -68,7 +79,7 @@ class SumoEnv:
     def __init__(self, scene: str, difficulty: int = 5, grid: GridParams | None = None,
                  cache=None, sumo_binary: str | None = None, layout=None):
         self.jax_env = make(scene)
-        extra = {} if layout is None else {"layout": layout}  # e.g. a scene found by jaxocc.ablation
+        extra = {} if layout is None else {"layout": layout}  # e.g. a scene found by jaxocc.evaluation.ablation
         self.params = self.jax_env.make_params(difficulty=difficulty, grid=grid, **extra)
         self.layout = self.params.layout
         self.network = network.build(self.layout, difficulty, cache)
@@ -79,9 +90,9 @@ class SumoEnv:
         p = self.params
         self._initial = jax.jit(lambda key: self.jax_env.initial_state(key, p))
         self._observe = jax.jit(lambda state, first: self.jax_env.observe(state, p, first))
-        self._collides = jax.jit(lambda state, ego: self.jax_env.collides(state, ego, 0.0, p))
+        self._collides = jax.jit(lambda state, ego: collision.collides(state, ego, 0.0, p))
         self._substep = jax.jit(lambda ego, a: dynamics.substep(ego, a, dyn))
-        self._reward = jax.jit(lambda v, acc, l, c: reward.reward(v, acc, l, c, self.layout.speed_limit))
+        self._reward = jax.jit(lambda v, acc, l, c: reward.reward(v, acc, l, c, self.layout.road.speed_limit))
         self._started = False
         self._error_log = str(pathlib.Path(self.network.net_file).with_name(f"sumo-errors-{os.getpid()}.log"))
         self._state = None
@@ -89,11 +100,14 @@ class SumoEnv:
 
     # ------------------------------------------------------------------ lifecycle
     @property
-    def observation_shape(self):
-        return self.jax_env.observation_shape(self.params)
+    def observation_space(self) -> gymnasium.spaces.Box:
+        """The JAX env's observation space, as a Gymnasium Box."""
+        return _box(self.jax_env.observation_space(self.params))
 
-    def action_bounds(self):
-        return self.jax_env.action_bounds(self.params)
+    @property
+    def action_space(self) -> gymnasium.spaces.Box:
+        """(v_f m/s, l_f m): the JAX env's action space, as a Gymnasium Box."""
+        return _box(self.jax_env.action_space(self.params))
 
     def _args(self, seed: int):
         return ["-n", self.network.net_file, "-a", self.network.additional_file,
@@ -168,14 +182,14 @@ class SumoEnv:
             if net.occluder_space is not None:
                 t.vehicle.add(OCCLUDER, "ego_route", typeID=OCCLUDER, depart="now", departPos="stop")
                 t.vehicle.setParkingAreaStop(OCCLUDER, OCCLUDER, duration=FOREVER)
-            if lay.has_stopped_vehicle and bool(scene.box_on[-1]):
+            if lay.stopped_vehicle is not None and bool(scene.box_on[-1]):
                 x, y, yaw = (float(v) for v in scene.boxes[-1, :3])
-                pos = float(road.world_to_frenet(x, y, yaw, lay)[0]) + network.LEAD_IN + 0.5 * lay.vehicle_length
+                pos = float(road.world_to_frenet(x, y, yaw, lay)[0]) + network.LEAD_IN + 0.5 * lay.stopped_vehicle.length
                 t.vehicle.add(STOPPED, "ego_route", typeID=STOPPED, depart="now", departPos="stop",
                               departSpeed="0", departLane=str(net.ego_lane))
                 t.vehicle.setStop(STOPPED, net.ego_edges[0], pos=pos, laneIndex=net.ego_lane, duration=FOREVER)
             t.vehicle.add(EGO, "ego_route", typeID=EGO, depart="now",
-                          departPos=f"{network.LEAD_IN + 0.5 * lay.ego_length:.3f}", departSpeed="0",
+                          departPos=f"{network.LEAD_IN + 0.5 * lay.ego.length:.3f}", departSpeed="0",
                           departLane=str(net.ego_lane))
             self._add_pedestrians(scene)
             t.simulationStep()
@@ -197,7 +211,7 @@ class SumoEnv:
         return scene
 
     def _add_pedestrians(self, scene) -> None:
-        if not self.layout.n_pedestrians:
+        if self.layout.pedestrians is None:
             return
         fw = self.network.footway
         t = self.traci
@@ -214,7 +228,7 @@ class SumoEnv:
             t.person.appendWaitingStage(pid, FOREVER)
 
     def _read_barrier(self):
-        if not self.layout.has_barrier:
+        if self.layout.barrier is None:
             return None
         ring = np.asarray(self.traci.polygon.getShape("barrier"), np.float64)
         if len(ring) > 1 and np.allclose(ring[0], ring[-1]):
@@ -226,12 +240,12 @@ class SumoEnv:
         """Place SUMO's ego at jaxocc pose `ego` (takes effect at the next SUMO step)."""
         lay = self.layout
         s, l, heading = float(ego.s), float(ego.l), float(ego.heading)
-        if lay.curved:  # road.frenet_to_world, in plain floats (this runs on every SUMO step)
-            r, lane_yaw = lay.curve_radius - l, s / lay.curve_radius
-            x, y = r * math.sin(lane_yaw), lay.curve_radius - r * math.cos(lane_yaw)
+        if lay.road.curved:  # road.frenet_to_world, in plain floats (this runs on every SUMO step)
+            r, lane_yaw = lay.road.curve_radius - l, s / lay.road.curve_radius
+            x, y = r * math.sin(lane_yaw), lay.road.curve_radius - r * math.cos(lane_yaw)
         else:
             x, y, lane_yaw = s, l, 0.0
-        yaw, half = lane_yaw + heading, 0.5 * lay.ego_length
+        yaw, half = lane_yaw + heading, 0.5 * lay.ego.length
         self.traci.vehicle.moveToXY(EGO, "", -1, x + half * math.cos(yaw), y + half * math.sin(yaw),
                                     angle=network.sumo_angle(yaw), keepRoute=2)
 
@@ -246,8 +260,8 @@ class SumoEnv:
         """The ego as SUMO reports it (Frenet pose from its position and angle), at speed v."""
         x, y, yaw = (float(c) for c in self._vehicle_box(EGO)[:3])
         lay = self.layout
-        if lay.curved:  # road.world_to_frenet, in plain floats
-            radius = lay.curve_radius
+        if lay.road.curved:  # road.world_to_frenet, in plain floats
+            radius = lay.road.curve_radius
             s = radius * math.atan2(x, radius - y)
             l, heading = radius - math.hypot(x, y - radius), yaw - s / radius
         else:
@@ -259,7 +273,7 @@ class SumoEnv:
     def _sensed(self, state):
         """`state` with every actor's pose replaced by what SUMO reports now."""
         lay, t = self.layout, self.traci
-        n = lay.n_pedestrians
+        n = 0 if lay.pedestrians is None else lay.pedestrians.count
         centres, present = np.zeros((n, 2), np.float32), np.zeros((n,), bool)
         for pid in t.person.getIDList():
             i = int(pid[3:])
@@ -269,10 +283,10 @@ class SumoEnv:
                            speed=np.zeros((n,), np.float32))
         boxes, box_on = np.array(state.boxes, np.float32), np.array(state.box_on, bool)
         k = 0
-        if lay.has_occluder:
+        if lay.occluder is not None:
             boxes[k], box_on[k] = self._vehicle_box(OCCLUDER), True
             k += 1
-        if lay.has_stopped_vehicle:
+        if lay.stopped_vehicle is not None:
             on = STOPPED in t.vehicle.getIDList()
             if on:
                 boxes[k] = self._vehicle_box(STOPPED)
@@ -314,7 +328,7 @@ class SumoEnv:
         except Exception as e:
             raise SumoError(f"SUMO failed mid-episode: {e}.{self._sumo_said()}") from e
         accel = (float(ego.v) - float(prev.ego.v)) / dyn.step_seconds
-        success = float(ego.s) >= lay.road_length and not collision
+        success = float(ego.s) >= lay.road.length and not collision
         terminated = collision or success
         t = int(prev.t) + 1
         truncated = t >= int(self.params.max_steps) and not terminated

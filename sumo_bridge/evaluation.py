@@ -21,7 +21,14 @@ import traceback
 from multiprocessing.connection import wait
 from typing import Callable, Iterable
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+
+from jaxocc.agents.policies import policy_for
+from jaxocc.sim import rollout
+from jaxocc.sim.env import make
+from sumo_bridge.env import SumoEnv, SumoError
 
 MAX_TRIES = 3  # runs of one episode (after crashes) before the evaluation gives up
 
@@ -48,8 +55,6 @@ class EvaluationError(RuntimeError):
 
 def episode_key(seed: int, episode: int):
     """The PRNG key of episode `episode` under `seed` (the JAX env samples the scene from it)."""
-    import jax
-
     return jax.random.fold_in(jax.random.PRNGKey(seed), episode)
 
 
@@ -60,10 +65,6 @@ def sumo_seed(seed: int, episode: int) -> int:
 
 def load_policy(policy: str, env, params) -> Callable:
     """A jitted single-observation act(obs) -> action for a planner name or a policy file."""
-    import jax
-
-    from jaxocc.evaluate import policy_for
-
     act = policy_for(policy, env, params)
     return jax.jit(lambda obs: act(obs[None])[0])
 
@@ -82,8 +83,6 @@ def record(ep: Episode, rewards, speeds, accels, info: dict, sumo_collision=None
 
 def run_sumo_episode(env, act, ep: Episode) -> dict:
     """Drive one episode of `act` in SumoEnv `env`; its record."""
-    import jax
-
     obs, _ = env.reset(seed=sumo_seed(ep.seed, ep.episode), key=episode_key(ep.seed, ep.episode))
     rewards, speeds, accels, sumo_collision = [], [], [], False
     while True:
@@ -99,11 +98,6 @@ def run_sumo_episode(env, act, ep: Episode) -> dict:
 
 def jax_episodes(episodes: list, policy: str | None = None) -> list:
     """The same episodes (one policy, one scene, one difficulty) in the JAX simulator: records."""
-    import jax
-    import jax.numpy as jnp
-
-    from jaxocc.env import make
-
     if not episodes:
         return []
     first = episodes[0]
@@ -111,26 +105,16 @@ def jax_episodes(episodes: list, policy: str | None = None) -> list:
     params = env.make_params(difficulty=first.difficulty)
     act = load_policy(policy or first.policy, env, params)
     keys = jnp.stack([episode_key(e.seed, e.episode) for e in episodes])
-
-    def one(key):
-        obs, state = env.reset(key, params)
-
-        def body(carry, _):
-            obs, state, alive = carry
-            obs2, state2, r, done, info = env.step(None, state, act(obs), params)
-            log = {"alive": alive, "reward": r, "speed": info["speed"], "accel": info["accel"],
-                   "collision": info["collision"], "success": info["success"], "truncated": info["truncated"]}
-            return (obs2, state2, alive & ~done), log
-
-        _, log = jax.lax.scan(body, (obs, state, jnp.array(True)), None, length=int(params.max_steps))
-        return log
-
-    logs = jax.device_get(jax.jit(jax.vmap(one))(keys))
+    # Each env's first episode is the episode reset from its key; max_steps steps hold it whole.
+    recorder = rollout.fields("speed", "accel", "collision", "success")
+    run = jax.jit(lambda k: rollout.rollout(env, params, lambda obs, _: jax.vmap(act)(obs), k,
+                                            jax.random.PRNGKey(0), int(params.max_steps), recorder)[1])
+    logs = jax.device_get(run(keys))
     out = []
     for i, ep in enumerate(episodes):
-        n = int(logs["alive"][i].sum())
-        last = {k: logs[k][i, n - 1] for k in ("collision", "success", "truncated")}
-        out.append(record(ep, logs["reward"][i, :n], logs["speed"][i, :n], logs["accel"][i, :n], last))
+        n = int(np.argmax(logs["done"][:, i])) + 1
+        last = {k: logs[k][n - 1, i] for k in ("collision", "success", "truncated")}
+        out.append(record(ep, logs["reward"][:n, i], logs["speed"][:n, i], logs["accel"][:n, i], last))
     return out
 
 
@@ -166,9 +150,6 @@ def record_key(rec: dict) -> tuple:
 def _worker(conn, cache) -> None:
     """A worker process: receives Episodes, answers ("ok", record) or ("error", message)."""
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    from jaxocc.env import make
-    from sumo_bridge.env import SumoEnv, SumoError
-
     envs, acts = {}, {}
     while True:
         ep = conn.recv()
@@ -304,7 +285,7 @@ def run(episodes: list, out, workers: int = 2, cache=None, on_record=None) -> li
 
 
 def log_of(records: list) -> dict:
-    """A jaxocc.metrics log (T, 1) of complete episodes, for `metrics.summarise`."""
+    """A jaxocc.evaluation.metrics log (T, 1) of complete episodes, for `metrics.summarise`."""
     cols = {k: [] for k in ("reward", "done", "collision", "success", "truncated", "speed", "accel")}
     for rec in records:
         n = rec["length"]

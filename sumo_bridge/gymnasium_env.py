@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import gymnasium
 import numpy as np
-from gymnasium import spaces
 
 from sumo_bridge.env import SumoEnv
 
@@ -27,14 +26,8 @@ class SumoGymEnv(gymnasium.Env):
 
     def __init__(self, scene: str = "pedestrian_crossing", difficulty: int = 5, **kwargs):
         self.sumo = SumoEnv(scene, difficulty=difficulty, **kwargs)
-        shape = self.sumo.observation_shape
-        dyn, p = self.sumo.params.dynamics, self.sumo.params
-        speed_high = max(1.0, dyn.v_f_range[1] / p.speed_scale)
-        high = np.ones(shape, np.float32)
-        high[..., 3] = speed_high
-        self.observation_space = spaces.Box(0.0, high, shape, np.float32)
-        low, high_a = self.sumo.action_bounds()
-        self.action_space = spaces.Box(np.asarray(low, np.float32), np.asarray(high_a, np.float32), (2,), np.float32)
+        self.observation_space = self.sumo.observation_space
+        self.action_space = self.sumo.action_space
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)

@@ -1,7 +1,7 @@
 """The SUMO network of a scene, built by netconvert from plain XML generated from its `SceneLayout`.
 
 One source of truth: every length comes from the jaxocc layout, and the difficulty-dependent
-placements (the occluder, the barrier) from the same `jaxocc.actors` functions the JAX simulator
+placements (the occluder, the barrier) from the same `jaxocc.sim.actors` functions the JAX simulator
 uses. Coordinates are jaxocc's world frame (netconvert's offset normalisation is off), so a SUMO
 position is a jaxocc position.
 
@@ -29,9 +29,11 @@ import subprocess
 import tempfile
 
 import numpy as np
+import sumolib
 
-from jaxocc import actors
-from jaxocc.scenes import N_DIFFICULTIES, SceneLayout
+from jaxocc.files import atomic_write
+from jaxocc.sim import actors
+from jaxocc.sim.scenes import N_DIFFICULTIES, SceneLayout
 from sumo_bridge.binaries import binary
 
 LEAD_IN = 30.0  # m of road before the ego's start
@@ -82,27 +84,27 @@ def _lanes(sidewalk: float, width: float, n: int) -> str:
 
 def _straight(lay: SceneLayout, difficulty: int):
     """Plain XML (nodes, edges, connections) and the placements of the pedestrian-crossing road."""
-    yb = lay.right_edge + lay.lane_width  # the ego lane's left border: where both directions meet
-    x0, x1 = -LEAD_IN, lay.road_length + RUN_OUT
-    side = lay.sidewalk_width
-    n_ego, n_on = 1 + (side > 0), lay.lanes_left + (side > 0)
+    yb = lay.road.right_edge + lay.road.lane_width  # the ego lane's left border: where both directions meet
+    x0, x1 = -LEAD_IN, lay.road.length + RUN_OUT
+    side = lay.road.sidewalk_width
+    n_ego, n_on = 1 + (side > 0), lay.road.lanes_left + (side > 0)
     nodes = [("W", x0, yb), ("E", x1, yb)]
     pairs = [("W", "E")]
     footway = None
     extra_edges, connections = [], []
-    if lay.has_crosswalk:
-        cs = lay.crosswalk_s
+    if lay.crosswalk is not None:
+        cs = lay.crosswalk.s
         nodes.append(("C", cs, yb))
         pairs = [("W", "C"), ("C", "E")]
-        connections.append(f'<crossing node="C" edges="WC CW" priority="true" width="{lay.crosswalk_width:g}"/>')
+        connections.append(f'<crossing node="C" edges="WC CW" priority="true" width="{lay.crosswalk.width:g}"/>')
         # The spawn band behind the occluder (actors.sample_pedestrians): l = back - depth.
-        gap = float(actors.per_difficulty(lay.occluder_gap, difficulty))
-        back = lay.right_edge - gap - lay.occluder_width
-        d_lo, d_hi = lay.ped_spawn_depth_range
+        gap = float(actors.per_difficulty(lay.occluder.gap, difficulty))
+        back = lay.road.right_edge - gap - lay.occluder.width
+        d_lo, d_hi = lay.pedestrians.spawn_depth_range
         centre_y = back - 0.5 * (d_lo + d_hi)
-        width = (d_hi - d_lo) + 2 * lay.ped_radius
-        start_x = lay.occluder_end_s - lay.occluder_length - 5.0
-        exit_y = lay.left_edge + side + lay.ped_far_margin + 10.0
+        width = (d_hi - d_lo) + 2 * lay.pedestrians.radius
+        start_x = lay.occluder.end_s - lay.occluder.length - 5.0
+        exit_y = lay.road.left_edge + side + lay.pedestrians.far_margin + 10.0
         nodes += [("P", start_x, centre_y), ("N", cs, exit_y)]
         shape = [(start_x, centre_y), (cs - 1.5, centre_y), (cs, centre_y + 1.5), (cs, yb)]
         extra_edges += [
@@ -112,15 +114,15 @@ def _straight(lay: SceneLayout, difficulty: int):
             'spreadType="center"/>',
         ]
         footway = {"edge": "PC", "start_x": start_x, "centre_y": centre_y, "width": width,
-                   "exit_edge": "CN", "target_y": lay.left_edge + lay.ped_far_margin}
+                   "exit_edge": "CN", "target_y": lay.road.left_edge + lay.pedestrians.far_margin}
     edges = []
     for a, b in pairs:
         for frm, to, n in ((a, b, n_ego), (b, a, n_on)):
             edges.append(f'<edge id="{frm}{to}" from="{frm}" to="{to}" numLanes="{n}" '
-                         f'speed="{lay.speed_limit:g}" spreadType="right">'
-                         f'{_lanes(side, lay.lane_width, n - (side > 0))}</edge>')
+                         f'speed="{lay.road.speed_limit:g}" spreadType="right">'
+                         f'{_lanes(side, lay.road.lane_width, n - (side > 0))}</edge>')
     occluder_space = None
-    if lay.has_occluder:
+    if lay.occluder is not None:
         x, y, yaw, half_len, _ = (float(v) for v in actors.occluder_box(lay, difficulty))
         occluder_space = (x + half_len * math.cos(yaw), y + half_len * math.sin(yaw), sumo_angle(yaw))
     node_xml = "".join(f'<node id="{i}" x="{x:.3f}" y="{y:.3f}" type="priority"/>' for i, x, y in nodes)
@@ -128,15 +130,15 @@ def _straight(lay: SceneLayout, difficulty: int):
 
 
 def _curved(lay: SceneLayout):
-    if lay.lanes_left or lay.sidewalk_width or lay.has_crosswalk or lay.has_occluder:
+    if lay.road.lanes_left or lay.road.sidewalk_width or lay.crosswalk is not None or lay.occluder is not None:
         raise NetworkBuildError("the SUMO builder supports a curved road of one lane with no sidewalk, "
                                 "crosswalk or occluder")
-    radius = lay.curve_radius
-    s = np.arange(-LEAD_IN, lay.road_length + RUN_OUT + 1e-9, ARC_STEP)
+    radius = lay.road.curve_radius
+    s = np.arange(-LEAD_IN, lay.road.length + RUN_OUT + 1e-9, ARC_STEP)
     xy = [(radius * math.sin(v / radius), radius - radius * math.cos(v / radius)) for v in s]
     nodes = f'<node id="A" x="{xy[0][0]:.3f}" y="{xy[0][1]:.3f}"/><node id="B" x="{xy[-1][0]:.3f}" y="{xy[-1][1]:.3f}"/>'
-    edge = (f'<edge id="R" from="A" to="B" numLanes="1" speed="{lay.speed_limit:g}" spreadType="center" '
-            f'width="{lay.lane_width:g}" shape="{_fmt(xy)}"/>')
+    edge = (f'<edge id="R" from="A" to="B" numLanes="1" speed="{lay.road.speed_limit:g}" spreadType="center" '
+            f'width="{lay.road.lane_width:g}" shape="{_fmt(xy)}"/>')
     return nodes, edge, "", None, None
 
 
@@ -145,17 +147,18 @@ def _additional(lay: SceneLayout, difficulty: int, occluder_space, ego_edge: str
     """The additional file: vehicle types, the occluder's parking area (on the ego lane, which must
     hold it: `lane_length` once the network is built) and the barrier polygon."""
     parts = [
-        f'<vType id="ego" vClass="passenger" length="{lay.ego_length:g}" width="{lay.ego_width:g}" minGap="0"/>',
-        f'<vType id="stopped" vClass="passenger" length="{lay.vehicle_length:g}" width="{lay.vehicle_width:g}" '
-        'minGap="0"/>',
+        f'<vType id="ego" vClass="passenger" length="{lay.ego.length:g}" width="{lay.ego.width:g}" minGap="0"/>',
     ]
-    if lay.has_occluder:
-        parts.append(f'<vType id="occluder" vClass="delivery" length="{lay.occluder_length:g}" '
-                     f'width="{lay.occluder_width:g}" minGap="0"/>')
-    if lay.n_pedestrians:
+    if lay.stopped_vehicle is not None:
+        parts.append(f'<vType id="stopped" vClass="passenger" length="{lay.stopped_vehicle.length:g}" '
+                     f'width="{lay.stopped_vehicle.width:g}" minGap="0"/>')
+    if lay.occluder is not None:
+        parts.append(f'<vType id="occluder" vClass="delivery" length="{lay.occluder.length:g}" '
+                     f'width="{lay.occluder.width:g}" minGap="0"/>')
+    if lay.pedestrians is not None:
         # Persons walk at the sampled speed (no deviation) and cross whatever comes (see the README).
-        parts.append(f'<vType id="walker" vClass="pedestrian" length="{2 * lay.ped_radius:g}" '
-                     f'width="{2 * lay.ped_radius:g}" speedDev="0" impatience="1" jmIgnoreFoeProb="1" '
+        parts.append(f'<vType id="walker" vClass="pedestrian" length="{2 * lay.pedestrians.radius:g}" '
+                     f'width="{2 * lay.pedestrians.radius:g}" speedDev="0" impatience="1" jmIgnoreFoeProb="1" '
                      'jmIgnoreFoeSpeed="100"/>')
     if occluder_space is not None:
         x, y, angle = occluder_space
@@ -163,8 +166,8 @@ def _additional(lay: SceneLayout, difficulty: int, occluder_space, ego_edge: str
         parts.append(
             f'<parkingArea id="occluder" lane="{ego_edge}_{ego_lane}" startPos="{max(0.0, end - 19):.2f}" '
             f'endPos="{end:.2f}" roadsideCapacity="0"><space x="{x:.3f}" y="{y:.3f}" '
-            f'angle="{angle:.3f}" width="{lay.occluder_width:g}" length="{lay.occluder_length:g}"/></parkingArea>')
-    if lay.has_barrier:
+            f'angle="{angle:.3f}" width="{lay.occluder.width:g}" length="{lay.occluder.length:g}"/></parkingArea>')
+    if lay.barrier is not None:
         centre, radius = actors.barrier_circle(lay, difficulty)
         (cx, cy), radius = np.asarray(centre, np.float64), float(radius)
         angles = np.arange(BARRIER_VERTICES) * 2 * math.pi / BARRIER_VERTICES
@@ -188,13 +191,13 @@ def build(layout: SceneLayout, difficulty: int, cache=None) -> Network:
     if not isinstance(difficulty, (int, np.integer)) or not 1 <= difficulty <= N_DIFFICULTIES:
         raise ValueError(f"difficulty must be an int in 1..{N_DIFFICULTIES}, got {difficulty!r}")
     difficulty = int(difficulty)
-    if layout.curved:
+    if layout.road.curved:
         nodes, edges, cons, footway, occluder_space = _curved(layout)
         ego_edges, ego_lane = EGO_EDGES_CURVED, 0
     else:
         nodes, edges, cons, footway, occluder_space = _straight(layout, difficulty)
-        ego_edges = EGO_EDGES_STRAIGHT if layout.has_crosswalk else ("WE",)
-        ego_lane = 1 if layout.sidewalk_width > 0 else 0
+        ego_edges = EGO_EDGES_STRAIGHT if layout.crosswalk is not None else ("WE",)
+        ego_lane = 1 if layout.road.sidewalk_width > 0 else 0
     files = {
         "nodes.nod.xml": f"<nodes>{nodes}</nodes>\n",
         "edges.edg.xml": f"<edges>{edges}</edges>\n",
@@ -207,7 +210,7 @@ def build(layout: SceneLayout, difficulty: int, cache=None) -> Network:
     if not meta_file.is_file():
         folder.mkdir(parents=True, exist_ok=True)
         for name, text in files.items():
-            _write_atomic(folder / name, text)
+            atomic_write(folder / name, text)
         tmp = folder / f"scene.net.xml.{os.getpid()}.tmp"
         cmd = [binary("netconvert"), "--node-files", str(folder / "nodes.nod.xml"),
                "--edge-files", str(folder / "edges.edg.xml"),
@@ -224,12 +227,12 @@ def build(layout: SceneLayout, difficulty: int, cache=None) -> Network:
         net = _read(net_file)
         if occluder_space is not None:  # the junction's size decides how long the ego lane is
             length = net.getLane(f"{ego_edges[0]}_{ego_lane}").getLength()
-            _write_atomic(folder / "scene.add.xml",
+            atomic_write(folder / "scene.add.xml",
                           _additional(layout, difficulty, occluder_space, ego_edges[0], ego_lane, length))
         if footway is not None:
             footway = dict(footway, exit_start_y=net.getLane(footway["exit_edge"] + "_0").getShape()[0][1],
                            length=net.getLane(footway["edge"] + "_0").getLength())
-        _write_atomic(meta_file, json.dumps({"footway": footway, "occluder_space": occluder_space}))
+        atomic_write(meta_file, json.dumps({"footway": footway, "occluder_space": occluder_space}))
     meta = json.loads(meta_file.read_text())
     return Network(net_file=str(net_file), additional_file=str(folder / "scene.add.xml"), scene=layout.name,
                    difficulty=difficulty, ego_edges=tuple(ego_edges), ego_lane=ego_lane,
@@ -238,12 +241,4 @@ def build(layout: SceneLayout, difficulty: int, cache=None) -> Network:
 
 
 def _read(net_file):
-    import sumolib
-
     return sumolib.net.readNet(str(net_file))
-
-
-def _write_atomic(path: pathlib.Path, text: str) -> None:
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)

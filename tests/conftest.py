@@ -24,7 +24,7 @@ def rollout(env, params, key, actions):
     obs, state = env.reset(key, params)
     out = {"obs": [obs], "reward": [], "done": [], "info": [], "state": [state]}
     for a in actions:
-        obs, state, r, d, info = env.step(key, state, a, params)
+        obs, state, r, d, info = env.step_env(key, state, a, params)
         out["obs"].append(obs)
         out["reward"].append(r)
         out["done"].append(d)

@@ -7,9 +7,10 @@ import jax
 import numpy as np
 import pytest
 
-from benchmarks import ablations, risk_levels
 import jaxocc
-from jaxocc import agents, dqn, policies
+from benchmarks import ablations, risk_levels
+from jaxocc import agents
+from jaxocc.agents import dqn, policies
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SMALL = (("buffer_size", 400), ("features", 32), ("learning_starts", 40), ("n_quantiles", 8), ("num_envs", 4))

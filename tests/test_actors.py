@@ -2,8 +2,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxocc import actors, road
-from jaxocc.scenes import CURVED_ROAD, PEDESTRIAN_CROSSING
+from jaxocc.sim import actors, road
+from jaxocc.sim.scenes import CURVED_ROAD, PEDESTRIAN_CROSSING
 
 
 def test_pedestrians_cross_the_road():
@@ -11,15 +11,15 @@ def test_pedestrians_cross_the_road():
     peds = jax.vmap(lambda k: actors.sample_pedestrians(k, lay, 5))(jax.random.split(jax.random.PRNGKey(0), 200))
     start, _ = jax.vmap(actors.pedestrian_positions, in_axes=(0, None))(peds, 0.0)
     end, present = jax.vmap(actors.pedestrian_positions, in_axes=(0, None))(peds, 60.0)
-    occluder_back = lay.right_edge - lay.occluder_gap[4] - lay.occluder_width
+    occluder_back = lay.road.right_edge - lay.occluder.gap[4] - lay.occluder.width
     assert (np.asarray(start[..., 1]) < occluder_back).all()  # they appear behind the occluder
     assert np.asarray(present).all()
-    far_side = np.asarray(end[..., 1]) > lay.left_edge
+    far_side = np.asarray(end[..., 1]) > lay.road.left_edge
     assert far_side.mean() == 1.0  # all reach the far sidewalk by t = 60 s
     x = np.asarray(end[..., 0])
-    assert (np.abs(x - lay.crosswalk_s) <= 0.5 * lay.crosswalk_width).all()  # on the crosswalk
+    assert (np.abs(x - lay.crosswalk.s) <= 0.5 * lay.crosswalk.width).all()  # on the crosswalk
     mid, _ = jax.vmap(actors.pedestrian_positions, in_axes=(0, None))(peds, 8.0)
-    on_road = (np.asarray(mid[..., 1]) > lay.right_edge) & (np.asarray(mid[..., 1]) < lay.left_edge)
+    on_road = (np.asarray(mid[..., 1]) > lay.road.right_edge) & (np.asarray(mid[..., 1]) < lay.road.left_edge)
     assert 0.05 < on_road.mean() < 0.95  # some are on the road at t = 8 s, not all
 
 
@@ -35,12 +35,12 @@ def test_pedestrians_appear_at_their_spawn_time():
 def test_difficulty_moves_the_occluder_and_barrier_closer():
     lay = PEDESTRIAN_CROSSING
     near_edge = lambda d: float(actors.occluder_box(lay, d)[1] + actors.occluder_box(lay, d)[4])  # noqa: E731
-    gaps = [lay.right_edge - near_edge(d) for d in range(1, 6)]
-    assert np.allclose(gaps, lay.occluder_gap, atol=1e-5)
+    gaps = [lay.road.right_edge - near_edge(d) for d in range(1, 6)]
+    assert np.allclose(gaps, lay.occluder.gap, atol=1e-5)
     assert gaps[4] < gaps[0] and np.all(np.diff(gaps) < 0)
     radius = [float(actors.barrier_circle(CURVED_ROAD, d)[1]) for d in range(1, 6)]
-    rim_gap = [CURVED_ROAD.curve_radius - CURVED_ROAD.left_edge - r for r in radius]
-    assert np.allclose(rim_gap, CURVED_ROAD.barrier_gap, atol=1e-4)
+    rim_gap = [CURVED_ROAD.road.curve_radius - CURVED_ROAD.road.left_edge - r for r in radius]
+    assert np.allclose(rim_gap, CURVED_ROAD.barrier.gap, atol=1e-4)
     assert np.all(np.diff(rim_gap) < 0)
 
 

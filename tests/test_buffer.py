@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxocc import buffer as replay
+from jaxocc.training import buffer as replay
 
 
 def test_ring_buffer_adds_wraps_and_samples_what_it_holds():

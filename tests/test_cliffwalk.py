@@ -2,8 +2,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxocc import cliffwalk
-from jaxocc.cliffwalk import DOWN, RIGHT, UP, CliffParams, CliffState, CliffWalk
+from jaxocc.sim import cliffwalk
+from jaxocc.sim.cliffwalk import DOWN, RIGHT, UP, CliffParams, CliffState, CliffWalk
 
 ENV = CliffWalk()
 
@@ -15,17 +15,17 @@ def at(row, col):
 def test_moves_cliff_goal_and_slip():
     p = CliffParams(slip=0.0)
     key = jax.random.PRNGKey(0)
-    obs, s, r, done, info = ENV.step(key, at(2, 3), RIGHT, p)
+    obs, s, r, done, info = ENV.step_env(key, at(2, 3), RIGHT, p)
     assert (int(s.row), int(s.col), float(r), bool(done)) == (2, 4, -1.0, False)
     assert obs.shape == (32,) and float(obs[2 * 8 + 4]) == 1.0
-    _, s, r, done, info = ENV.step(key, at(2, 3), DOWN, p)
+    _, s, r, done, info = ENV.step_env(key, at(2, 3), DOWN, p)
     assert float(r) == -20.0 and bool(done) and bool(info["collision"]) and bool(info["terminated"])
-    _, s, r, done, info = ENV.step(key, at(2, 7), DOWN, p)
+    _, s, r, done, info = ENV.step_env(key, at(2, 7), DOWN, p)
     assert float(r) == -1.0 and bool(info["success"]) and bool(info["terminated"])
     # With slip 1 every action becomes a move down.
-    _, s, r, done, _ = ENV.step(key, at(2, 3), UP, p.replace(slip=1.0))
+    _, s, r, done, _ = ENV.step_env(key, at(2, 3), UP, p.replace(slip=1.0))
     assert float(r) == -20.0 and bool(done)
-    slips = jax.vmap(lambda k: ENV.step(k, at(0, 3), UP, p.replace(slip=0.1))[1].row)(jax.random.split(key, 4000))
+    slips = jax.vmap(lambda k: ENV.step_env(k, at(0, 3), UP, p.replace(slip=0.1))[1].row)(jax.random.split(key, 4000))
     assert 0.08 < float(jnp.mean(slips == 1)) < 0.12
 
 
@@ -33,8 +33,9 @@ def test_time_limit_truncates():
     p = CliffParams(max_steps=3)
     state = at(0, 0)
     for _ in range(3):
-        _, state, _, done, info = ENV.step(jax.random.PRNGKey(0), state, UP, p.replace(slip=0.0))
-    assert bool(done) and bool(info["truncated"]) and not bool(info["terminated"])
+        _, state, _, terminated, info = ENV.step_env(jax.random.PRNGKey(0), state, UP, p.replace(slip=0.0))
+    assert not bool(terminated) and bool(info["truncated"]) and not bool(info["terminated"])
+    assert bool(ENV.is_truncated(state, p))
 
 
 def test_value_iteration_gives_the_paper_paths():

@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 from conftest import box
 
-from jaxocc import actors, geometry
+from jaxocc.sim import actors, geometry
 
 
 def _standing_pedestrian(state, x, y):
@@ -28,7 +28,7 @@ def test_fast_pass_through_a_pedestrian_inside_one_step_is_caught(crossing):
     for s in (20.0, 40.0):
         ego_box = box(s, 0.0, 0.0, 2.25, 0.9)
         assert not bool(geometry.box_circle_overlap(ego_box, ped, 0.3)[0])
-    _, new, r, done, info = crossing.step(None, state, jnp.array([20.0, 0.0]), params)
+    _, new, r, done, info = crossing.step_env(None, state, jnp.array([20.0, 0.0]), params)
     assert bool(info["collision"]) and bool(done) and bool(info["terminated"])
     assert float(r) == 0.0
     assert not bool(info["success"]) and not bool(info["truncated"])
@@ -41,7 +41,7 @@ def test_no_collision_with_a_pedestrian_beside_the_lane(crossing):
     params = crossing.make_params(difficulty=1)
     _, state = crossing.reset(jax.random.PRNGKey(0), params)
     state = _standing_pedestrian(_at(state, 20.0, 20.0), 30.0, -1.5)  # gap 1.5 - 0.9 - 0.3 = 0.3 m
-    _, _, r, done, info = crossing.step(None, state, jnp.array([20.0, 0.0]), params)
+    _, _, r, done, info = crossing.step_env(None, state, jnp.array([20.0, 0.0]), params)
     assert not bool(info["collision"]) and not bool(done)
     assert float(info["progress"]) > 35.0  # it drove past
 
@@ -50,17 +50,17 @@ def test_stopped_vehicle_and_barrier_collisions(curved):
     params = curved.make_params(difficulty=5)
     _, state = curved.reset(jax.random.PRNGKey(0), params)
     vehicle = state.boxes[0]
-    s_vehicle = float(np.arctan2(vehicle[0], params.layout.curve_radius - vehicle[1]) * params.layout.curve_radius)
+    s_vehicle = float(np.arctan2(vehicle[0], params.layout.road.curve_radius - vehicle[1]) * params.layout.road.curve_radius)
     state = state.replace(box_on=jnp.array([True]))
     state = _at(state, s_vehicle - 12.0, 12.0)
-    _, _, _, _, info = curved.step(None, state, jnp.array([12.0, 0.0]), params)
+    _, _, _, _, info = curved.step_env(None, state, jnp.array([12.0, 0.0]), params)
     assert bool(info["collision"])
     state = state.replace(box_on=jnp.array([False]))
-    _, _, _, _, info = curved.step(None, state, jnp.array([12.0, 0.0]), params)
+    _, _, _, _, info = curved.step_env(None, state, jnp.array([12.0, 0.0]), params)
     assert not bool(info["collision"])
     # At d5 the barrier's rim is at l = 1.75 + 0.5 = 2.25 m: the ego's left side (l + 0.9) touches
     # it from l = 1.35 m on.
     for l, touches in ((1.2, False), (1.5, True)):
         beside = state.replace(ego=state.ego.replace(l=jnp.float32(l)))
-        _, _, _, _, info = curved.step(None, beside, jnp.array([12.0, l]), params)
+        _, _, _, _, info = curved.step_env(None, beside, jnp.array([12.0, l]), params)
         assert bool(info["collision"]) == touches

@@ -3,9 +3,11 @@ import numpy as np
 import pytest
 
 from benchmarks.cliffwalk import SETTINGS, train
-from jaxocc import agents, cliffwalk, dqn, sac
-from jaxocc.loop import LoopConfig
-from jaxocc.networks import DiscreteQuantileNetwork
+from jaxocc import agents
+from jaxocc.agents import dqn, sac
+from jaxocc.agents.networks import DiscreteQuantileNetwork
+from jaxocc.sim import cliffwalk
+from jaxocc.training.loop import LoopConfig
 
 CLIFF = cliffwalk.CliffWalk()
 

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxocc import dynamics
-from jaxocc.dynamics import DynamicsParams, EgoState
+from jaxocc.sim import dynamics
+from jaxocc.sim.dynamics import DynamicsParams, EgoState
 
 P = DynamicsParams()
 

@@ -5,8 +5,8 @@ import pytest
 from conftest import rollout
 
 import jaxocc
-from jaxocc import road
-from jaxocc.ogm import FREE, OCCUPIED, UNKNOWN
+from jaxocc.sim import road
+from jaxocc.sim.ogm import FREE, OCCUPIED, UNKNOWN
 
 
 def test_observation_channels(crossing):
@@ -15,7 +15,7 @@ def test_observation_channels(crossing):
     assert obs.shape == (32, 32, 4) and obs.dtype == jnp.float32
     for _ in range(5):
         prev = state.ogm
-        obs, state, *_ = crossing.step(None, state, jnp.array([8.0, 0.0]), params)
+        obs, state, *_ = crossing.step_env(None, state, jnp.array([8.0, 0.0]), params)
     obs = np.asarray(obs)
     assert set(np.unique(obs[..., :2])) <= {FREE, UNKNOWN, OCCUPIED}
     np.testing.assert_array_equal(obs[..., 0], np.asarray(state.ogm))
@@ -48,7 +48,7 @@ def test_jit_vmap_step_equals_python_loop(scene):
     rng = np.random.default_rng(0)
     actions = jnp.asarray(rng.uniform([-2, -1.5], [16, 1.5], size=(steps, n, 2)), jnp.float32)
     obs_b, state_b = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(keys, params)
-    step_b = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))
+    step_b = jax.jit(jax.vmap(env.step_env, in_axes=(0, 0, 0, None)))
     batched = []
     for t in range(steps):
         obs_b, state_b, r_b, d_b, info_b = step_b(keys, state_b, actions[t], params)
@@ -58,7 +58,7 @@ def test_jit_vmap_step_equals_python_loop(scene):
     for i in range(n):
         obs, state = env.reset(keys[i], params)
         for t in range(steps):
-            obs, state, r, d, info = env.step(keys[i], state, actions[t, i], params)
+            obs, state, r, d, info = env.step_env(keys[i], state, actions[t, i], params)
             differ = np.abs(np.asarray(obs) - np.asarray(batched[t][0][i])) > 1e-5
             assert differ.sum() <= 2
             assert float(r) == pytest.approx(float(batched[t][1][i]), rel=1e-5, abs=1e-5)
@@ -80,25 +80,26 @@ def test_time_limit_truncates_and_road_end_terminates(curved):
     params = curved.make_params(difficulty=1, max_steps=6)
     _, state = curved.reset(jax.random.PRNGKey(0), params)
     for t in range(6):
-        _, state, _, done, info = curved.step(None, state, jnp.array([-6.0, 0.0]), params)
-        assert bool(done) == (t == 5)
+        _, state, _, terminated, info = curved.step_env(None, state, jnp.array([-6.0, 0.0]), params)
+        assert not bool(terminated) and bool(info["truncated"]) == (t == 5)
+        assert bool(curved.is_truncated(state, params)) == (t == 5)
     assert bool(info["truncated"]) and not bool(info["terminated"]) and not bool(info["collision"])
     # No stopped vehicle: driving on reaches the end of the road, a terminal success.
     params = curved.make_params(difficulty=1)
     _, state = curved.reset(jax.random.PRNGKey(0), params)
     state = state.replace(box_on=jnp.array([False]))
     for _ in range(30):
-        _, state, _, done, info = curved.step(None, state, jnp.array([15.0, 0.0]), params)
+        _, state, _, done, info = curved.step_env(None, state, jnp.array([15.0, 0.0]), params)
         if done:
             break
     assert bool(info["terminated"]) and bool(info["success"]) and not bool(info["truncated"])
-    assert float(info["progress"]) >= params.layout.road_length
+    assert float(info["progress"]) >= params.layout.road.length
 
 
 def test_info_fields(crossing):
     params = crossing.make_params(difficulty=2)
     _, state = crossing.reset(jax.random.PRNGKey(0), params)
-    _, new, _, _, info = crossing.step(None, state, jnp.array([9.0, 0.4]), params)
+    _, new, _, _, info = crossing.step_env(None, state, jnp.array([9.0, 0.4]), params)
     for name in ("speed", "accel", "lateral_offset", "collision", "success", "difficulty", "terminated", "truncated"):
         assert name in info
     assert float(info["speed"]) == float(new.ego.v)
@@ -111,8 +112,8 @@ def test_out_of_range_actions_are_clipped(crossing):
     params = crossing.make_params()
     _, state = crossing.reset(jax.random.PRNGKey(0), params)
     hi = jnp.array([params.dynamics.v_f_range[1], params.dynamics.l_f_range[1]])
-    a = crossing.step(None, state, jnp.array([1e3, 50.0]), params)
-    b = crossing.step(None, state, hi, params)
+    a = crossing.step_env(None, state, jnp.array([1e3, 50.0]), params)
+    b = crossing.step_env(None, state, hi, params)
     np.testing.assert_array_equal(np.asarray(a[0]), np.asarray(b[0]))
     assert float(a[2]) == float(b[2])
 
@@ -120,7 +121,7 @@ def test_out_of_range_actions_are_clipped(crossing):
 def test_nan_action_holds_the_state_and_is_flagged(crossing):
     params = crossing.make_params()
     _, state = crossing.reset(jax.random.PRNGKey(0), params)
-    obs, new, r, done, info = jax.jit(crossing.step)(None, state, jnp.array([jnp.nan, 0.0]), params)
+    obs, new, r, done, info = jax.jit(crossing.step_env)(None, state, jnp.array([jnp.nan, 0.0]), params)
     assert bool(info["invalid_action"])
     assert float(new.ego.v) == pytest.approx(float(state.ego.v), abs=1e-4)
     assert float(new.ego.l) == 0.0
@@ -133,13 +134,13 @@ def test_nan_action_raises_in_checked_mode():
     params = env.make_params()
     _, state = env.reset(jax.random.PRNGKey(0), params)
     with pytest.raises(Exception, match="NaN or inf"):
-        jax.block_until_ready(jax.jit(env.step)(None, state, jnp.array([jnp.nan, 0.0]), params))
+        jax.block_until_ready(jax.jit(env.step_env)(None, state, jnp.array([jnp.nan, 0.0]), params))
     states = jax.tree.map(lambda x: jnp.stack([x, x]), state)
     bad = jnp.array([[8.0, 0.0], [8.0, jnp.inf]])
     with pytest.raises(Exception, match="NaN or inf"):
-        jax.block_until_ready(jax.vmap(env.step, in_axes=(None, 0, 0, None))(None, states, bad, params))
+        jax.block_until_ready(jax.vmap(env.step_env, in_axes=(None, 0, 0, None))(None, states, bad, params))
     # A finite action passes.
-    env.step(None, state, jnp.array([8.0, 0.0]), params)
+    env.step_env(None, state, jnp.array([8.0, 0.0]), params)
 
 
 def test_bad_input_is_refused():
@@ -156,19 +157,19 @@ def test_bad_input_is_refused():
         env.reset(jax.random.PRNGKey(0), other)
 
 
-def test_auto_reset_returns_final_obs_and_keeps_flags_apart(curved):
+def test_step_auto_resets_with_final_observation_and_keeps_flags_apart(curved):
     params = curved.make_params(difficulty=1, max_steps=3)
-    env = jaxocc.AutoReset(curved)
     key = jax.random.PRNGKey(5)
-    obs, state = env.reset(key, params)
-    step = jax.jit(env.step)
+    obs, state = curved.reset(key, params)
+    step = jax.jit(curved.step)
     for t in range(3):
-        plain = curved.step(key, state, jnp.array([0.0, 0.0]), params)
-        obs, state, r, done, info = step(key, state, jnp.array([0.0, 0.0]), params)
-        np.testing.assert_array_equal(np.asarray(info["final_obs"]), np.asarray(plain[0]))
-    assert bool(done) and bool(info["truncated"]) and not bool(info["terminated"])
+        plain = curved.step_env(key, state, jnp.array([0.0, 0.0]), params)
+        obs, state, r, terminated, truncated, info = step(key, state, jnp.array([0.0, 0.0]), params)
+        np.testing.assert_array_equal(np.asarray(info["final_observation"]), np.asarray(plain[0]))
+    assert bool(truncated) and not bool(terminated)
+    assert bool(info["truncated"]) and not bool(info["terminated"])
     assert int(state.t) == 0  # a new episode
     fresh_obs, fresh = curved.reset(jax.random.fold_in(key, 1), params)
     np.testing.assert_array_equal(np.asarray(obs), np.asarray(fresh_obs))
     assert float(state.ego.v) == float(fresh.ego.v)
-    assert not np.array_equal(np.asarray(obs), np.asarray(info["final_obs"]))
+    assert not np.array_equal(np.asarray(obs), np.asarray(info["final_observation"]))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from conftest import box
 
-from jaxocc import geometry as g
+from jaxocc.sim import geometry as g
 
 
 def test_box_corners_by_hand():

@@ -6,7 +6,7 @@ import numpy as np
 import optax
 import pytest
 
-from jaxocc import losses
+from jaxocc.agents import losses
 
 
 def test_quantile_midpoints():

@@ -65,7 +65,6 @@ def test_throughput_benchmark_writes_json(tmp_path):
 @pytest.mark.slow
 def test_main_job_eval_sumo_covers_every_planner_and_shipped_agent(tmp_path):
     """The README's first command, on 2 episodes: every planner and every shipped policy, both scenes."""
-    import pathlib
 
     done = subprocess.run([sys.executable, "-m", "benchmarks.eval_sumo", "--episodes", "2", "--out", str(tmp_path),
                            "--no-progress"], capture_output=True, text=True, timeout=900)

@@ -1,10 +1,14 @@
 """The evaluation metrics on a crafted episode log, computed by hand."""
 import math
+import pathlib
 
 import numpy as np
 import pytest
 
-from jaxocc import evaluate, metrics
+import jaxocc
+from jaxocc.agents import policies
+from jaxocc.evaluation import evaluate, metrics
+from jaxocc.sim import ogm
 
 # Two envs over five steps. env 0: an episode that ends in a collision at t = 1 (return 1 + 2),
 # then one cut off by the time limit at t = 4 (return 3 + 4 + 5). env 1: one that reaches the end
@@ -65,18 +69,13 @@ def test_bad_evaluation_input(kwargs, message):
 
 
 def test_a_shipped_policy_is_refused_on_another_scene_or_grid():
-    import pathlib
-
-    import jaxocc
-    from jaxocc import ogm, policies
-
     path = pathlib.Path(__file__).resolve().parents[1] / "checkpoints/pedestrian_crossing/dqn/policy-seed0.msgpack"
     env = jaxocc.make("curved_road")
     with pytest.raises(policies.PolicyFileError, match="trained on 'pedestrian_crossing'"):
-        evaluate.policy_for(str(path), env, env.make_params(difficulty=5))
+        policies.policy_for(str(path), env, env.make_params(difficulty=5))
     crossing = jaxocc.make("pedestrian_crossing")
     small_grid = crossing.make_params(difficulty=5, grid=ogm.GridParams(size=16))
     with pytest.raises(policies.PolicyFileError, match=r"reads observations of shape \(32, 32, 4\)"):
-        evaluate.policy_for(str(path), crossing, small_grid)
-    act = evaluate.policy_for(str(path), crossing, crossing.make_params(difficulty=5))
+        policies.policy_for(str(path), crossing, small_grid)
+    act = policies.policy_for(str(path), crossing, crossing.make_params(difficulty=5))
     assert act(np.zeros((2, 32, 32, 4), np.float32)).shape == (2, 2)

@@ -5,8 +5,9 @@ import pytest
 from conftest import box
 
 import jaxocc
-from jaxocc import ogm
-from jaxocc.ogm import FREE, OCCUPIED, UNKNOWN, GridParams
+from jaxocc.sim import actors, geometry, observation, ogm
+from jaxocc.sim.ogm import FREE, OCCUPIED, UNKNOWN, GridParams
+from jaxocc.sim.scenes import CURVED_ROAD, SCENES
 
 GRID = GridParams()  # 32 x 32 cells of 1.5 m, 6 m behind: row i centre x = (31.5 - i) * 1.5 - 6
 
@@ -79,9 +80,9 @@ def test_scan_hits_land_in_occupied_cells(crossing):
     params = crossing.make_params(difficulty=5)
     obs, state = crossing.reset(jax.random.PRNGKey(3), params)
     for _ in range(5):
-        obs, state, *_ = crossing.step(None, state, jnp.array([8.0, 0.0]), params)
-    grid = np.asarray(crossing.perceive(state, params))
-    dist = np.asarray(crossing.scan(state, params))
+        obs, state, *_ = crossing.step_env(None, state, jnp.array([8.0, 0.0]), params)
+    grid = np.asarray(observation.perceive(state, params))
+    dist = np.asarray(observation.scan(state, params))
     dirs = ogm.beam_directions(params.grid.n_beams)
     hit = np.isfinite(dist)
     pts = dirs[hit] * dist[hit, None]
@@ -93,14 +94,11 @@ def test_scan_hits_land_in_occupied_cells(crossing):
 
 
 def test_default_surface_sampling_is_finer_than_half_a_cell():
-    from jaxocc.scenes import SCENES
-
-    for lay in SCENES.values():
-        for length, width in ((lay.occluder_length, lay.occluder_width), (lay.vehicle_length, lay.vehicle_width)):
-            assert 2 * (length + width) / GRID.box_samples <= GRID.resolution / 2
+    boxes = [part for lay in SCENES.values() for part in (lay.occluder, lay.stopped_vehicle) if part is not None]
+    assert len(boxes) == 2
+    for part in boxes:
+        assert 2 * (part.length + part.width) / GRID.box_samples <= GRID.resolution / 2
     # The barrier's visible arc, seen from the farthest lateral offset, at every difficulty.
-    from jaxocc import actors, geometry
-    from jaxocc.scenes import CURVED_ROAD
 
     for d in range(1, 6):
         centre, radius = actors.barrier_circle(CURVED_ROAD, d)
@@ -110,11 +108,9 @@ def test_default_surface_sampling_is_finer_than_half_a_cell():
 
 
 def test_default_grid_sees_past_the_stopping_distance():
-    from jaxocc.scenes import SCENES
-
     for lay in SCENES.values():
-        stopping = lay.speed_limit**2 / (2 * 4.0)  # from the speed limit at 4 m/s^2
-        assert GRID.ahead > stopping + lay.ego_length / 2
+        stopping = lay.road.speed_limit**2 / (2 * 4.0)  # from the speed limit at 4 m/s^2
+        assert GRID.ahead > stopping + lay.ego.length / 2
         assert GRID.max_range >= float(np.hypot(GRID.ahead, GRID.size * GRID.resolution / 2))
 
 

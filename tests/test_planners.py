@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 import jaxocc
-from jaxocc import ogm, planners
+from jaxocc.agents import planners
+from jaxocc.sim import ogm
 
 
 @pytest.fixture(scope="module")

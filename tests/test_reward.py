@@ -2,7 +2,7 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from jaxocc import reward
+from jaxocc.sim import reward
 
 
 @pytest.mark.parametrize(
@@ -23,7 +23,7 @@ def test_env_reward_matches_formula(crossing):
     params = crossing.make_params(difficulty=1)
     obs, state = crossing.reset(jax.random.PRNGKey(0), params)
     state = state.replace(ego=state.ego.replace(v=jnp.float32(9.5)))
-    obs, state, r, done, info = crossing.step(None, state, jnp.array([13.0, 0.8]), params)
+    obs, state, r, done, info = crossing.step_env(None, state, jnp.array([13.0, 0.8]), params)
     v, a, l = float(info["speed"]), float(info["accel"]), float(info["lateral_offset"])
     assert v > 10.0  # above the limit: the quadratic branch
     expected = 1 + max(0.0, v - (v - 10.0) ** 2) - a * a - abs(l)

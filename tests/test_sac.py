@@ -4,10 +4,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from flax import struct
+from gymnax.environments import spaces
 
-from jaxocc import agents, losses, sac
-from jaxocc.loop import Loop, LoopConfig
-from jaxocc.networks import TwinQuantileCritic
+from jaxocc import agents
+from jaxocc.agents import losses, sac
+from jaxocc.agents.networks import TwinQuantileCritic
+from jaxocc.sim.environment import Environment
+from jaxocc.training.loop import Loop, LoopConfig
 
 
 @struct.dataclass
@@ -22,15 +25,22 @@ class ReachState:
     t: jnp.ndarray
 
 
-class Reach:
+class Reach(Environment):
     """A point on a line, x0 ~ U(-2, 2); action a in [-1, 1] moves it by gain * a; reward -|x'|
     per step; 10 steps (a truncation). The optimum heads for 0 at full speed and stays there."""
 
     def check_params(self, params):
         return params
 
-    def action_bounds(self, params):
-        return (-1.0,), (1.0,)
+    @property
+    def default_params(self):
+        return ReachParams()
+
+    def action_space(self, params):
+        return spaces.Box(jnp.array([-1.0]), jnp.array([1.0]), (1,))
+
+    def observation_space(self, params):
+        return spaces.Box(-1.5, 1.5, (1,))
 
     def initial_state(self, key, params):
         return ReachState(x=jax.random.uniform(key, minval=-2.0, maxval=2.0), t=jnp.int32(0))
@@ -38,15 +48,12 @@ class Reach:
     def observe(self, state, params, first=False):
         return jnp.stack([state.x / 2.0]), state
 
-    def reset(self, key, params):
-        return self.observe(self.initial_state(key, params), params)
-
     def transition(self, key, state, action, params):
         x = jnp.clip(state.x + params.gain * jnp.clip(action[0], -1.0, 1.0), -3.0, 3.0)
         t = state.t + 1
         truncated = t >= params.max_steps
         info = {"terminated": jnp.bool_(False), "truncated": truncated, "collision": jnp.bool_(False)}
-        return ReachState(x=x, t=t), -jnp.abs(x), truncated, info
+        return ReachState(x=x, t=t), -jnp.abs(x), jnp.bool_(False), info
 
 
 def greedy_return(agent, actor_params, starts):

@@ -1,4 +1,4 @@
-"""The smooth mode and the gradients of returns through the simulator (jaxocc.smooth, jaxocc.ablation)."""
+"""The smooth mode and the gradients of returns through the simulator (jaxocc.sim.smooth, jaxocc.evaluation.ablation)."""
 from __future__ import annotations
 
 import jax
@@ -7,7 +7,10 @@ import numpy as np
 import pytest
 
 import jaxocc
-from jaxocc import ablation, agents, planners, smooth
+from jaxocc import agents
+from jaxocc.agents import planners
+from jaxocc.evaluation import ablation
+from jaxocc.sim import collision, geometry, observation, smooth
 
 STEPS = 14
 ACTIONS = jnp.tile(jnp.array([9.0, 0.0]), (STEPS, 1))
@@ -41,7 +44,7 @@ def test_temperature_zero_is_the_hard_simulator_exactly(scene):
         obs, state = env.reset(key, params)
 
         def body(state, a):
-            obs, state, r, d, info = env.step(None, state, a, params)
+            obs, state, r, d, info = env.step_env(None, state, a, params)
             return state, (obs, r, d, info["collision"])
 
         return obs, jax.lax.scan(body, state, actions)[1]
@@ -108,7 +111,7 @@ def test_policy_parameter_gradients_match_finite_differences(scene):
     params = _params(env, TEMPERATURES[scene])
     key = jax.random.PRNGKey(KEYS[scene])
     sac = agents.make("cqr-sac-pi", env, params)
-    state = sac.init(jax.random.PRNGKey(0), jnp.zeros((1,) + env.observation_shape(params)))
+    state = sac.init(jax.random.PRNGKey(0), jnp.zeros((1,) + env.observation_space(params).shape))
     theta = sac.policy_params(state)
     leaves, tree = jax.tree.flatten(theta)
     direction = jax.tree.unflatten(tree, [jax.random.normal(jax.random.PRNGKey(i), x.shape) * 0.05
@@ -129,7 +132,7 @@ def test_policy_parameter_gradients_match_finite_differences(scene):
         act = planners.make("fixed", params.grid, base.replace(speed_limit=v))
         return ablation.smooth_return(env, params, key, act, STEPS)[0]
 
-    v0 = 0.9 * params.layout.speed_limit
+    v0 = 0.9 * params.layout.road.speed_limit
     g = float(jax.jit(jax.grad(ret_speed))(v0))
     fd = (float(jax.jit(ret_speed)(v0 + 0.005)) - float(jax.jit(ret_speed)(v0 - 0.005))) / 0.01
     assert np.isfinite(g) and g == pytest.approx(fd, rel=0.05, abs=0.05)
@@ -145,7 +148,7 @@ def test_gradients_are_finite_at_degenerate_points():
         ego = state.ego.replace(v=v, s=jnp.float32(0.0), l=jnp.float32(0.0))
         peds = state.peds.replace(waypoints=jnp.repeat(centres[:, None], 3, axis=1), t0=jnp.zeros(4))
         s = state.replace(ego=ego, peds=peds)
-        return env.perceive(s, params).sum() + env.collision_probability(s, ego, 0.0, params)
+        return observation.perceive(s, params).sum() + collision.collision_probability(s, ego, 0.0, params)
 
     # A pedestrian at the LIDAR itself, one on a cell centre, one on the ego's edge, one far.
     centres = jnp.array([[0.0, 0.0], [0.75, 0.75], [2.25, 0.0], [40.0, -3.0]])
@@ -155,7 +158,7 @@ def test_gradients_are_finite_at_degenerate_points():
     for point in ([0.0, 0.0], [2.25, 0.9], [2.25, 0.0]):
         g = jax.grad(lambda c: smooth.box_circle_gap(box, c, 0.3))(jnp.array(point))
         assert np.all(np.isfinite(g))
-    obs_grad = jax.grad(lambda v: env.step(None, state.replace(ego=state.ego.replace(v=v)), jnp.array([0.0, 0.0]),
+    obs_grad = jax.grad(lambda v: env.step_env(None, state.replace(ego=state.ego.replace(v=v)), jnp.array([0.0, 0.0]),
                                             params)[2])(jnp.float32(0.0))
     assert np.isfinite(obs_grad)
 
@@ -173,7 +176,6 @@ def test_projection_clips_into_the_valid_ranges_and_names_are_checked():
 def test_signed_gaps_agree_with_independent_overlap_tests():
     """The box-box separation is <= 0 exactly where one box's outline enters the other (dense
     samples), and the box-circle gap exactly where geometry's hard test says they overlap."""
-    from jaxocc import geometry
 
     rng = np.random.default_rng(0)
     checked = 0

@@ -9,14 +9,18 @@ import signal
 import subprocess
 import sys
 
+import gymnasium
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 import sumolib
+from gymnasium.utils.env_checker import check_env
 
-from jaxocc import road
-from jaxocc.scenes import SCENES
+import sumo_bridge.gymnasium_env  # noqa: F401  (registers the ids)
+from jaxocc.sim import observation, road
+from jaxocc.sim.scenes import SCENES
+from jaxocc.sim.state import ego_box
 from sumo_bridge import binaries, evaluation, network
 from sumo_bridge.env import EGO, SumoEnv
 
@@ -70,15 +74,15 @@ def test_network_is_deterministic_and_matches_the_layout(scene, tmp_path):
     lane = net.getLane(f"{a.ego_edges[0]}_{a.ego_lane}")
     xy = np.asarray(lane.getShape())
     assert np.abs(np.asarray(road.lateral_offset(xy[:, 0], xy[:, 1], layout))).max() < 0.01
-    assert lane.getWidth() == pytest.approx(layout.lane_width)
-    if layout.has_crosswalk:
+    assert lane.getWidth() == pytest.approx(layout.road.lane_width)
+    if layout.crosswalk is not None:
         crossing = [e for e in net.getEdges(withInternal=True) if e.getFunction() == "crossing"]
         assert len(crossing) == 1
         shape = np.asarray(crossing[0].getLanes()[0].getShape())
-        assert shape[:, 0].mean() == pytest.approx(layout.crosswalk_s, abs=0.05)
-        assert crossing[0].getLanes()[0].getWidth() == pytest.approx(layout.crosswalk_width)
+        assert shape[:, 0].mean() == pytest.approx(layout.crosswalk.s, abs=0.05)
+        assert crossing[0].getLanes()[0].getWidth() == pytest.approx(layout.crosswalk.width)
         # It spans the whole carriageway.
-        assert shape[:, 1].min() <= layout.right_edge + 0.05 and shape[:, 1].max() >= layout.left_edge - 0.05
+        assert shape[:, 1].min() <= layout.road.right_edge + 0.05 and shape[:, 1].max() >= layout.road.left_edge - 0.05
 
 
 def test_every_difficulty_builds_and_moves_the_occluder_and_barrier(tmp_path):
@@ -96,7 +100,7 @@ def _jax_rollout(env, params, key, actions):
     obs, state = env.reset(key, params)
     out = [(obs, state, None)]
     for a in actions:
-        obs, state, r, d, info = env.step(None, state, jnp.asarray(a), params)
+        obs, state, r, d, info = env.step_env(None, state, jnp.asarray(a), params)
         out.append((obs, state, info))
         if bool(d):
             break
@@ -115,7 +119,7 @@ def test_open_loop_ego_trajectory_matches_jax(scene, sumo_env):
     for a, (_, jstate, jinfo) in zip(actions, jax_steps[1:]):
         _, r, term, trunc, info = env.step(np.asarray(a))
         sumo_box = env._vehicle_box(EGO)
-        jax_box = np.asarray(env.jax_env.ego_box(jstate.ego, env.params))
+        jax_box = np.asarray(ego_box(jstate.ego, env.params))
         assert np.abs(sumo_box[:2] - jax_box[:2]).max() < 0.01
         assert abs((sumo_box[2] - jax_box[2] + np.pi) % (2 * np.pi) - np.pi) < 1e-3
         assert info["speed"] == pytest.approx(float(jinfo["speed"]), abs=1e-4)
@@ -137,13 +141,13 @@ def test_frozen_scene_ogms_agree(scene, sumo_env):
         agreements = [float((obs[..., 0] == np.asarray(jobs[..., 0])).mean())]
         for a in actions:
             obs, _, term, trunc, _ = env.step(np.asarray(a))
-            _, jstate, _, done, _ = env.jax_env.step(None, jstate, jnp.asarray(a), env.params)
+            _, jstate, _, done, _ = env.jax_env.step_env(None, jstate, jnp.asarray(a), env.params)
             if term or trunc or bool(done):
                 break
             frozen = jstate.replace(peds=env._state.peds, t=jnp.zeros((), jnp.int32))
-            jax_ogm = np.asarray(env.jax_env.perceive(frozen, env.params))
+            jax_ogm = np.asarray(observation.perceive(frozen, env.params))
             agreements.append(float((obs[..., 0] == jax_ogm).mean()))
-            assert (obs[..., 2] == np.asarray(env.jax_env.road_channel(frozen, env.params))).mean() >= 0.95
+            assert (obs[..., 2] == np.asarray(observation.road_channel(frozen, env.params))).mean() >= 0.95
         assert min(agreements) >= 0.95, agreements
         assert len(agreements) >= 4  # the first frames and at least three steps
 
@@ -161,7 +165,7 @@ def test_pedestrian_on_the_crossing_path_hits_a_fixed_speed_ego(sumo_env):
         peds = base.peds.replace(
             t0=jnp.asarray([t0, 1e6, 1e6, 1e6], jnp.float32),
             speed=jnp.full((4,), 1.5, jnp.float32),
-            waypoints=base.peds.waypoints.at[0, 0, 0].set(lay.crosswalk_s - 1.0))
+            waypoints=base.peds.waypoints.at[0, 0, 0].set(lay.crosswalk.s - 1.0))
         scene = base.replace(peds=peds, ego=base.ego.replace(v=jnp.float32(v)))
         env.reset(seed=1, scene=scene)
         for _ in range(int(env.params.max_steps)):
@@ -172,7 +176,7 @@ def test_pedestrian_on_the_crossing_path_hits_a_fixed_speed_ego(sumo_env):
             hits.append(t0)
             assert info["sumo_collision"], "SUMO's own collision report missed the pedestrian"
             s = info["progress"]
-            assert abs(s - lay.crosswalk_s) < 0.5 * lay.crosswalk_width + lay.ego_length
+            assert abs(s - lay.crosswalk.s) < 0.5 * lay.crosswalk.width + lay.ego.length
         else:
             assert info["success"]
     assert hits, "no pedestrian timing collided with the fixed-speed ego"
@@ -226,11 +230,6 @@ def test_missing_sumo_binaries_say_how_to_install(monkeypatch):
 # ------------------------------------------------------------------------- Gymnasium
 @pytest.mark.slow
 def test_gymnasium_check_env_passes(sumo_env):
-    import gymnasium
-    from gymnasium.utils.env_checker import check_env
-
-    import sumo_bridge.gymnasium_env  # noqa: F401  (registers the ids)
-
     sumo_env.close()
     sumo_env.envs = {}
     env = gymnasium.make("jaxocc/SumoPedestrianCrossing-v0", difficulty=5)

@@ -6,7 +6,7 @@ import shutil
 import pytest
 
 from benchmarks import figures, table1
-from jaxocc import table
+from jaxocc.evaluation import table
 
 SHIPPED = pathlib.Path(__file__).resolve().parents[1] / "checkpoints/pedestrian_crossing/dqn/policy-seed0.msgpack"
 

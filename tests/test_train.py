@@ -10,7 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxocc import policies, train
+from jaxocc import training
+from jaxocc.agents import policies
+from jaxocc.training.checkpoints import load_checkpoint
+from jaxocc.training.cli import main
+from jaxocc.training.run import Run
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Small settings: 4 envs x 10 vector steps per chunk, 4 chunks, updates from env step 40.
@@ -20,7 +24,7 @@ SMALL = (("buffer_size", 400), ("features", 32), ("learning_starts", 40), ("n_qu
 def small(agent="qr-dqn", **kw):
     settings = SMALL if agent != "sac" and agent != "dqn" else tuple(s for s in SMALL if s[0] != "n_quantiles")
     fields = dict(agent=agent, steps=160, chunk=10, checkpoint_every=40, settings=settings)
-    return train.RunConfig(**{**fields, **kw}).validate()
+    return training.RunConfig(**{**fields, **kw}).validate()
 
 
 def leaves(tree):
@@ -36,18 +40,18 @@ def assert_trees_equal(a, b):
 @pytest.mark.parametrize("agent", ["cqr-dqn-pi", "cqr-sac-tau"])
 def test_kill_and_resume_ends_with_exactly_the_params_of_an_uninterrupted_run(tmp_path, agent):
     cfg = small(agent)
-    whole = train.train(cfg, tmp_path / "whole", progress=False)
-    train.train(cfg, tmp_path / "killed", progress=False, stop_after_chunks=2)  # "killed" after 2 chunks
+    whole = training.train(cfg, tmp_path / "whole", progress=False)
+    training.train(cfg, tmp_path / "killed", progress=False, stop_after_chunks=2)  # "killed" after 2 chunks
     lines = (tmp_path / "killed" / "metrics.jsonl").read_text().splitlines()
     assert len(lines) == 2 and not (tmp_path / "killed" / "policy-seed0.msgpack").exists()
-    resumed = train.train(cfg, tmp_path / "killed", resume=True, progress=False)
+    resumed = training.train(cfg, tmp_path / "killed", resume=True, progress=False)
     assert_trees_equal(whole, resumed)
     # the metrics log is whole too: one line per chunk, none lost or repeated
     steps = [json.loads(l)["env_steps"] for l in (tmp_path / "killed" / "metrics.jsonl").read_text().splitlines()]
     assert steps == [40, 80, 120, 160]
     # the exported policy acts like the trained agent
     policy = policies.load(tmp_path / "killed" / "policy-seed0.msgpack")
-    run = train.Run(cfg)
+    run = Run(cfg)
     obs = jax.random.uniform(jax.random.PRNGKey(0), (3,) + run.obs_shape)
     params = jax.tree.map(lambda x: x[0], run.agent.policy_params(resumed.agent))
     np.testing.assert_allclose(np.asarray(policy.act(obs)), np.asarray(run.agent.act(params, obs)), atol=1e-6)
@@ -60,28 +64,28 @@ def test_kill_and_resume_ends_with_exactly_the_params_of_an_uninterrupted_run(tm
 def test_checkpoint_round_trip_and_refusals(tmp_path):
     cfg = small("qr-dqn", steps=40)
     out = tmp_path / "run"
-    ts = train.train(cfg, out, progress=False)
+    ts = training.train(cfg, out, progress=False)
     ckpt = out / "checkpoint.msgpack"
-    restored, chunks = train.load_checkpoint(ckpt, train.Run(cfg))
+    restored, chunks = load_checkpoint(ckpt, Run(cfg))
     assert chunks == 1
     assert_trees_equal(ts, restored)
     # another config
     other = small("qr-dqn", steps=40, settings=SMALL[:-1] + (("num_envs", 8),))
-    with pytest.raises(train.CheckpointError, match="different config.*num_envs: checkpoint 4, now 8"):
-        train.train(other, out, resume=True, progress=False)
-    with pytest.raises(train.CheckpointError, match="different config.*agent"):
-        train.train(small("cqr-dqn-pi", steps=40), out, resume=True, progress=False)
+    with pytest.raises(training.CheckpointError, match="different config.*num_envs: checkpoint 4, now 8"):
+        training.train(other, out, resume=True, progress=False)
+    with pytest.raises(training.CheckpointError, match="different config.*agent"):
+        training.train(small("cqr-dqn-pi", steps=40), out, resume=True, progress=False)
     # a run directory is never overwritten
     with pytest.raises(FileExistsError, match="--resume"):
-        train.train(cfg, out, progress=False)
+        training.train(cfg, out, progress=False)
     # truncated and corrupt files
     data = ckpt.read_bytes()
     ckpt.write_bytes(data[: len(data) // 2])
-    with pytest.raises(train.CheckpointError, match="truncated or corrupt"):
-        train.load_checkpoint(ckpt, train.Run(cfg))
+    with pytest.raises(training.CheckpointError, match="truncated or corrupt"):
+        load_checkpoint(ckpt, Run(cfg))
     ckpt.write_bytes(b"not a checkpoint at all")
-    with pytest.raises(train.CheckpointError, match="truncated or corrupt"):
-        train.load_checkpoint(ckpt, train.Run(cfg))
+    with pytest.raises(training.CheckpointError, match="truncated or corrupt"):
+        load_checkpoint(ckpt, Run(cfg))
     # a broken policy file
     pol = out / "policy-seed0.msgpack"
     pol.write_bytes(pol.read_bytes()[:100])
@@ -95,9 +99,9 @@ def test_checkpoint_round_trip_and_refusals(tmp_path):
 def test_a_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path):
     cfg = small("qr-dqn", steps=400, settings=SMALL + (("lr", 1e35),))
     out = tmp_path / "nan"
-    with pytest.raises(train.TrainingError, match=r"NaN or inf in the chunk ending at env step \d+"):
-        train.train(cfg, out, progress=False)
-    ts, chunks = train.load_checkpoint(out / "checkpoint.msgpack", train.Run(cfg))
+    with pytest.raises(training.TrainingError, match=r"NaN or inf in the chunk ending at env step \d+"):
+        training.train(cfg, out, progress=False)
+    ts, chunks = load_checkpoint(out / "checkpoint.msgpack", Run(cfg))
     assert chunks >= 1
     assert all(np.all(np.isfinite(x)) for x in leaves(ts.agent.params))
 
@@ -139,7 +143,7 @@ def test_seeds_sharded_over_two_devices_equal_the_unsharded_run(tmp_path):
 ])
 def test_bad_input_gets_a_clear_error(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit) as exit_info:
-        train.main(argv + ["--out", str(tmp_path / "x"), "--no-progress"])
+        main(argv + ["--out", str(tmp_path / "x"), "--no-progress"])
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
@@ -147,14 +151,14 @@ def test_bad_input_gets_a_clear_error(tmp_path, capsys, argv, message):
 
 def test_resume_without_a_checkpoint(tmp_path, capsys):
     with pytest.raises(SystemExit):
-        train.main(["--agent", "dqn", "--out", str(tmp_path / "none"), "--resume", "--no-progress"])
+        main(["--agent", "dqn", "--out", str(tmp_path / "none"), "--resume", "--no-progress"])
     assert "no checkpoint at" in capsys.readouterr().err
 
 
 def test_curriculum_raises_difficulty_every_period():
-    run = train.Run(small("qr-dqn", settings=SMALL + (("curriculum_period", 50),)))
+    run = Run(small("qr-dqn", settings=SMALL + (("curriculum_period", 50),)))
     got = [int(run.loop.params_at(jnp.int32(s)).difficulty) for s in (0, 49, 50, 149, 150, 199, 200, 10_000)]
     assert got == [1, 1, 2, 3, 4, 4, 5, 5]
-    default = train.Run(small("qr-dqn"))
+    default = Run(small("qr-dqn"))
     assert int(default.loop.params_at(jnp.int32(199_999)).difficulty) == 4
     assert int(default.loop.params_at(jnp.int32(200_000)).difficulty) == 5

@@ -9,8 +9,10 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, PathPatch, Polygon  # noqa: E402
 from matplotlib.path import Path  # noqa: E402
 
-from jaxocc import actors, geometry, ogm, road  # noqa: E402
-from jaxocc.env import Env, EnvParams, EnvState  # noqa: E402
+from jaxocc.sim import actors, geometry, ogm, road  # noqa: E402
+from jaxocc.sim import observation  # noqa: E402
+from jaxocc.sim.env import Env  # noqa: E402
+from jaxocc.sim.state import EnvParams, EnvState, ego_box  # noqa: E402
 
 CHANNELS = ("OGM now", "OGM previous step", "road raster", "speed plane")
 
@@ -26,25 +28,25 @@ def _band(layout, l_lo, l_hi, s_lo, s_hi, n=80):
 def draw_scene(ax, env: Env, state: EnvState, params: EnvParams, window: float = 40.0):
     """Draw the world around the ego on matplotlib axes `ax`."""
     lay = params.layout
-    ego = np.asarray(env.ego_box(state.ego, params))
+    ego = np.asarray(ego_box(state.ego, params))
     centre = ego[:2] + 0.5 * window * np.array([np.cos(ego[2]), np.sin(ego[2])])
     ax.set_facecolor("#dfe8d0")
-    s_lo, s_hi = -20.0, float(lay.road_length) + 20.0
-    walk = float(lay.sidewalk_width)
+    s_lo, s_hi = -20.0, float(lay.road.length) + 20.0
+    walk = float(lay.road.sidewalk_width)
     if walk > 0:
-        for lo, hi in ((lay.right_edge - walk, lay.right_edge), (lay.left_edge, lay.left_edge + walk)):
+        for lo, hi in ((lay.road.right_edge - walk, lay.road.right_edge), (lay.road.left_edge, lay.road.left_edge + walk)):
             ax.add_patch(Polygon(_band(lay, lo, hi, s_lo, s_hi), color="#c8c8c8", zorder=1))
-    ax.add_patch(Polygon(_band(lay, lay.right_edge, lay.left_edge, s_lo, s_hi), color="#6f6f6f", zorder=1))
-    for k in range(1, lay.lanes_left + 1):
-        ax.plot(*_band(lay, lay.right_edge + k * lay.lane_width, lay.right_edge + k * lay.lane_width, s_lo, s_hi)[:80].T,
+    ax.add_patch(Polygon(_band(lay, lay.road.right_edge, lay.road.left_edge, s_lo, s_hi), color="#6f6f6f", zorder=1))
+    for k in range(1, lay.road.lanes_left + 1):
+        ax.plot(*_band(lay, lay.road.right_edge + k * lay.road.lane_width, lay.road.right_edge + k * lay.road.lane_width, s_lo, s_hi)[:80].T,
                 color="white", ls="--", lw=1, zorder=2)
-    if lay.has_crosswalk:
-        half = 0.5 * lay.crosswalk_width
-        ax.add_patch(Polygon(_band(lay, lay.right_edge, lay.left_edge, lay.crosswalk_s - half, lay.crosswalk_s + half),
+    if lay.crosswalk is not None:
+        half = 0.5 * lay.crosswalk.width
+        ax.add_patch(Polygon(_band(lay, lay.road.right_edge, lay.road.left_edge, lay.crosswalk.s - half, lay.crosswalk.s + half),
                              facecolor="none", edgecolor="white", hatch="||", lw=0, zorder=2))
-    end = _band(lay, lay.right_edge, lay.left_edge, lay.road_length, lay.road_length, n=2)
+    end = _band(lay, lay.road.right_edge, lay.road.left_edge, lay.road.length, lay.road.length, n=2)
     ax.plot(end[:, 0], end[:, 1], color="gold", lw=2, zorder=2)
-    if lay.has_barrier:
+    if lay.barrier is not None:
         ax.add_patch(Circle(np.asarray(state.barrier_centre), float(state.barrier_radius), color="#8b5a2b", zorder=3))
     for box, on in zip(np.asarray(state.boxes), np.asarray(state.box_on)):
         if on:
@@ -53,11 +55,11 @@ def draw_scene(ax, env: Env, state: EnvState, params: EnvParams, window: float =
     pos, present = actors.pedestrian_positions(state.peds, t)
     for p, on in zip(np.asarray(pos), np.asarray(present)):
         if on:
-            ax.add_patch(Circle(p, float(lay.ped_radius) * 1.5, color="#d62728", zorder=4))
+            ax.add_patch(Circle(p, float(lay.pedestrians.radius) * 1.5, color="#d62728", zorder=4))
     ax.add_patch(Polygon(np.asarray(geometry.box_corners(ego)), color="#2ca02c", zorder=4))
 
     # Occlusion shadow: the window minus the visibility polygon of the LIDAR beams.
-    dist = np.minimum(np.asarray(env.scan(state, params)), float(params.grid.max_range))
+    dist = np.minimum(np.asarray(observation.scan(state, params)), float(params.grid.max_range))
     dirs = np.asarray(ogm.beam_directions(params.grid.n_beams))
     c, s = np.cos(ego[2]), np.sin(ego[2])
     local = dirs * dist[:, None]

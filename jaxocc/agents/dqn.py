@@ -1,14 +1,14 @@
 """The DQN family — DQN, QR-DQN, CQR-DQN_pi, CQR-DQN_tau — as one algorithm with two parameters.
 
 - `value`: how a return distribution is valued, both to act greedily and to pick the bootstrap
-  action (see `jaxocc.losses`): "mean" (QR-DQN), "q1" (CQR-DQN, the paper), "cvar:ALPHA",
+  action (see `jaxocc.agents.losses`): "mean" (QR-DQN), "q1" (CQR-DQN, the paper), "cvar:ALPHA",
   "quantile:K";
 - `target`: "pi" bootstraps from the greedy action at s', "tau" from the same action a
   (trajectory evaluation, Z(s, a) = r + gamma Z(s', a)).
 
 With n_quantiles = 1 the agent is plain DQN: one Q-value per action and the squared TD loss.
 Acting is epsilon-greedy with epsilon annealed linearly over env steps; the target network is
-copied every `target_period` updates. The collection and replay loop is `jaxocc.loop.Loop`.
+copied every `target_period` updates. The collection and replay loop is `jaxocc.training.loop.Loop`.
 """
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxocc import losses
-from jaxocc.networks import DiscreteQuantileNetwork
+from jaxocc.agents import losses
+from jaxocc.agents.networks import DiscreteQuantileNetwork
 
 
 @struct.dataclass

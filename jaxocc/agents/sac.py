@@ -26,8 +26,8 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxocc import losses
-from jaxocc.networks import GaussianActor, TwinQuantileCritic
+from jaxocc.agents import losses
+from jaxocc.agents.networks import GaussianActor, TwinQuantileCritic
 
 
 @struct.dataclass

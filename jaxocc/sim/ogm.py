@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from jaxocc import fusion, geometry
+from jaxocc.sim import fusion, geometry
 
 FREE = 0.0
 UNKNOWN = 0.5

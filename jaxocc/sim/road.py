@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from jaxocc.scenes import SceneLayout
+from jaxocc.sim.scenes import SceneLayout
 
 # Road-raster values.
 OFFROAD = 0.0
@@ -18,7 +18,7 @@ ROAD = 1.0
 
 def curvature_centre(layout: SceneLayout) -> jnp.ndarray:
     """World position (2,) of the curved road's centre of curvature."""
-    return jnp.stack([jnp.zeros_like(layout.curve_radius), jnp.asarray(layout.curve_radius)])
+    return jnp.stack([jnp.zeros_like(layout.road.curve_radius), jnp.asarray(layout.road.curve_radius)])
 
 
 def frenet_to_world(s, l, layout: SceneLayout):
@@ -26,10 +26,10 @@ def frenet_to_world(s, l, layout: SceneLayout):
 
     yaw (rad) is the heading of the centre line at s. Shapes broadcast.
     """
-    if not layout.curved:
+    if not layout.road.curved:
         s = jnp.asarray(s)
         return s, jnp.broadcast_to(jnp.asarray(l), s.shape), jnp.zeros_like(s)
-    radius = layout.curve_radius
+    radius = layout.road.curve_radius
     yaw = s / radius
     r = radius - l
     return r * jnp.sin(yaw), radius - r * jnp.cos(yaw), yaw
@@ -37,24 +37,24 @@ def frenet_to_world(s, l, layout: SceneLayout):
 
 def lateral_offset(x, y, layout: SceneLayout):
     """Frenet l (m) of world points (x, y): signed distance to the left of the centre line."""
-    if not layout.curved:
+    if not layout.road.curved:
         return y
-    radius = layout.curve_radius
+    radius = layout.road.curve_radius
     return radius - jnp.sqrt(x * x + (y - radius) ** 2)
 
 
 def road_raster(x, y, layout: SceneLayout):
     """Raster value (OFFROAD / SIDEWALK / CROSSWALK / ROAD) at world points (x, y)."""
     l = lateral_offset(x, y, layout)
-    on_road = (l >= layout.right_edge) & (l <= layout.left_edge)
+    on_road = (l >= layout.road.right_edge) & (l <= layout.road.left_edge)
     value = jnp.where(on_road, ROAD, OFFROAD)
     # A zero sidewalk width gives empty bands.
-    right_walk = (l < layout.right_edge) & (l >= layout.right_edge - layout.sidewalk_width)
-    left_walk = (l > layout.left_edge) & (l <= layout.left_edge + layout.sidewalk_width)
+    right_walk = (l < layout.road.right_edge) & (l >= layout.road.right_edge - layout.road.sidewalk_width)
+    left_walk = (l > layout.road.left_edge) & (l <= layout.road.left_edge + layout.road.sidewalk_width)
     value = jnp.where(right_walk | left_walk, SIDEWALK, value)
-    if layout.has_crosswalk:
+    if layout.crosswalk is not None:
         # On a straight road s == x.
-        in_walk = jnp.abs(x - layout.crosswalk_s) <= 0.5 * layout.crosswalk_width
+        in_walk = jnp.abs(x - layout.crosswalk.s) <= 0.5 * layout.crosswalk.width
         value = jnp.where(on_road & in_walk, CROSSWALK, value)
     return value
 
@@ -64,8 +64,8 @@ def world_to_frenet(x, y, yaw, layout: SceneLayout):
 
     The inverse of `frenet_to_world` (for the curved road, on the arc's first turn).
     """
-    if not layout.curved:
+    if not layout.road.curved:
         return jnp.asarray(x), jnp.asarray(y), jnp.asarray(yaw)
-    radius = layout.curve_radius
+    radius = layout.road.curve_radius
     s = radius * jnp.arctan2(x, radius - y)
     return s, lateral_offset(x, y, layout), yaw - s / radius

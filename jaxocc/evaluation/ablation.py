@@ -23,6 +23,9 @@ from typing import Dict
 
 import jax
 import jax.numpy as jnp
+import optax
+
+from jaxocc.sim import observation
 
 # name -> (scenes it applies to, valid range)
 PARAMETERS = {
@@ -51,9 +54,15 @@ def default_values(params) -> Dict[str, jnp.ndarray]:
     """The default scene's values: the difficulty's gaps, the layout's radius, mid-range otherwise."""
     lay, d = params.layout, _difficulty(params)
     mid = lambda r: 0.5 * (r[0] + r[1])  # noqa: E731
-    values = {"occluder_gap": lay.occluder_gap[d - 1], "ped_speed": mid(lay.ped_speed_range),
-              "ped_spawn_time": mid(lay.ped_spawn_time_range), "ped_spawn_depth": mid(lay.ped_spawn_depth_range),
-              "barrier_gap": lay.barrier_gap[d - 1], "curve_radius": lay.curve_radius}
+    values = {"curve_radius": lay.road.curve_radius}
+    if lay.occluder is not None:
+        values["occluder_gap"] = lay.occluder.gap[d - 1]
+    if lay.pedestrians is not None:
+        peds = lay.pedestrians
+        values.update(ped_speed=mid(peds.speed_range), ped_spawn_time=mid(peds.spawn_time_range),
+                      ped_spawn_depth=mid(peds.spawn_depth_range))
+    if lay.barrier is not None:
+        values["barrier_gap"] = lay.barrier.gap[d - 1]
     return {n: jnp.asarray(values[n], jnp.float32) for n in names(lay.name)}
 
 
@@ -80,19 +89,23 @@ def with_values(params, values: Dict[str, jnp.ndarray]):
     def set_at(seq, value):
         return tuple(value if i == d - 1 else s for i, s in enumerate(seq))
 
-    fields = {}
+    def centred(bounds, value):
+        half = 0.5 * (bounds[1] - bounds[0])
+        return (value - half, value + half)
+
     for name, value in values.items():
-        if name in ("occluder_gap", "barrier_gap"):
-            fields[name] = set_at(getattr(lay, name), value)
+        if name == "occluder_gap":
+            lay = lay.replace(occluder=lay.occluder.replace(gap=set_at(lay.occluder.gap, value)))
+        elif name == "barrier_gap":
+            lay = lay.replace(barrier=lay.barrier.replace(gap=set_at(lay.barrier.gap, value)))
         elif name == "curve_radius":
-            fields[name] = value
+            lay = lay.replace(road=lay.road.replace(curve_radius=value))
         else:
-            field = {"ped_speed": "ped_speed_range", "ped_spawn_time": "ped_spawn_time_range",
-                     "ped_spawn_depth": "ped_spawn_depth_range"}[name]
-            lo, hi = getattr(lay, field)
-            half = 0.5 * (hi - lo)
-            fields[field] = (value - half, value + half)
-    return params.replace(layout=lay.replace(**fields))
+            field = {"ped_speed": "speed_range", "ped_spawn_time": "spawn_time_range",
+                     "ped_spawn_depth": "spawn_depth_range"}[name]
+            peds = lay.pedestrians
+            lay = lay.replace(pedestrians=peds.replace(**{field: centred(getattr(peds, field), value)}))
+    return params.replace(layout=lay)
 
 
 def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0, hard_obs: bool = False):
@@ -115,8 +128,8 @@ def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0, hard
     def seen(obs, state, prev):
         if not hard_obs:
             return obs, prev
-        now = jax.lax.stop_gradient(env.perceive(state, hard))
-        road = jax.lax.stop_gradient(env.road_channel(state, hard))
+        now = jax.lax.stop_gradient(observation.perceive(state, hard))
+        road = jax.lax.stop_gradient(observation.road_channel(state, hard))
         prev = now if prev is None else prev
         return jnp.stack([now, prev, road, obs[..., 3]], axis=-1), now
 
@@ -124,7 +137,7 @@ def smooth_return(env, params, key, policy, steps: int, gamma: float = 1.0, hard
         obs, state, prev, running, survival, ret, discount = carry
         policy_obs, now = seen(obs, state, prev)
         action = policy(policy_obs) if actions is None else a
-        obs, state, r, _, info = env.step(None, state, action, params)
+        obs, state, r, _, info = env.step_env(None, state, action, params)
         alive = running * survival  # P(the episode is still on at the start of this step)
         ret = ret + discount * alive * r
         survival = survival * (1.0 - running * info["collision_prob"])
@@ -181,8 +194,6 @@ def worst_case(env, params, key, policy, steps: int, names_: tuple | None = None
     valid ranges after every step (`project`: never used outside them). Returns (best values,
     their survival, the survival trace of the best start (iters + 1,)).
     """
-    import optax
-
     names_ = names_ or names(params.layout.name)
     starts = starts or [default_values(params)]
     fixed = {k: v for k, v in default_values(params).items() if k not in names_}

@@ -66,7 +66,7 @@ class DiscreteQuantileNetwork(nn.Module):
 
 class GaussianActor(nn.Module):
     """The continuous actor: mean and log std (..., action_dim) of a Gaussian over pre-squash
-    actions u; the action is tanh(u) in [-1, 1]^A (jaxocc.sac maps it to the env's ranges)."""
+    actions u; the action is tanh(u) in [-1, 1]^A (jaxocc.agents.sac maps it to the env's ranges)."""
 
     action_dim: int
     features: int = 256

@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxocc import ogm, road
+from jaxocc.sim import ogm, road
 
 PLANNERS = ("fixed", "naive", "aware")
 
@@ -58,8 +58,8 @@ class PlannerParams:
 def planner_params(env, env_params) -> PlannerParams:
     """PlannerParams from an env's layout and dynamics (constants an agent designer knows)."""
     lay, dyn = env_params.layout, env_params.dynamics
-    return PlannerParams(speed_limit=lay.speed_limit, speed_scale=env_params.speed_scale,
-                         lane_width=lay.lane_width, lanes=1 + lay.lanes_left, front=0.5 * lay.ego_length,
+    return PlannerParams(speed_limit=lay.road.speed_limit, speed_scale=env_params.speed_scale,
+                         lane_width=lay.road.lane_width, lanes=1 + lay.road.lanes_left, front=0.5 * lay.ego.length,
                          tau_v=dyn.tau_v, step_seconds=dyn.step_seconds)
 
 

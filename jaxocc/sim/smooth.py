@@ -2,7 +2,7 @@
 
 Each hard test "x <= 0" (x a signed distance in m) becomes the probability sigmoid(-x / T); at
 T = 0 it is the hard test exactly (`soft_leq0` selects it), so the smooth code path at T = 0
-equals the hard simulator. Used by `Env` when `EnvParams.smooth` is set:
+equals the hard simulator. Used by the env (`jaxocc.sim.collision`, `jaxocc.sim.observation`) when `EnvParams.smooth` is set:
 
 - collision: the signed gap between the ego box and each obstacle (negative when they overlap;
   `geometry.box_box_separation` for boxes)
@@ -21,10 +21,19 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxocc import geometry
-from jaxocc.geometry import safe_norm
+from jaxocc.sim import geometry, road
+from jaxocc.sim.geometry import safe_norm
 
 _TINY = 1e-6
+
+
+def hard_or_soft(params, hard, soft):
+    """The smooth-mode fork, written once: `hard` unless params.smooth; in the smooth mode the
+    value of `soft()` (a callable, so the hard mode never traces it) where the temperature is > 0,
+    and `hard` at temperature 0."""
+    if not params.smooth:
+        return hard
+    return jnp.where(params.temperature > 0, soft(), hard)
 
 
 def soft_leq0(x, temperature):
@@ -159,18 +168,16 @@ def occupancy_probability(px, py, obstacles, resolution, temperature):
 def road_raster(x, y, layout, temperature):
     """Soft `road.road_raster` at world points (x, y): each band edge a sigmoid of the signed
     distance to it, so the raster moves smoothly with the ego's pose."""
-    from jaxocc import road
-
     l = road.lateral_offset(x, y, layout)
-    inside_right = soft_leq0(layout.right_edge - l, temperature)
-    inside_left = soft_leq0(l - layout.left_edge, temperature)
+    inside_right = soft_leq0(layout.road.right_edge - l, temperature)
+    inside_left = soft_leq0(l - layout.road.left_edge, temperature)
     on_road = inside_right * inside_left
-    width = layout.sidewalk_width
-    right_walk = (1.0 - inside_right) * soft_leq0(layout.right_edge - width - l, temperature)
-    left_walk = (1.0 - inside_left) * soft_leq0(l - layout.left_edge - width, temperature)
+    width = layout.road.sidewalk_width
+    right_walk = (1.0 - inside_right) * soft_leq0(layout.road.right_edge - width - l, temperature)
+    left_walk = (1.0 - inside_left) * soft_leq0(l - layout.road.left_edge - width, temperature)
     walk = jnp.where(width > 0, right_walk + left_walk, 0.0)
     value = road.ROAD * on_road + road.SIDEWALK * walk
-    if layout.has_crosswalk:
-        in_walk = soft_leq0(jnp.abs(x - layout.crosswalk_s) - 0.5 * layout.crosswalk_width, temperature)
+    if layout.crosswalk is not None:
+        in_walk = soft_leq0(jnp.abs(x - layout.crosswalk.s) - 0.5 * layout.crosswalk.width, temperature)
         value = value - (road.ROAD - road.CROSSWALK) * on_road * in_walk
     return value

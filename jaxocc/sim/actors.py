@@ -12,8 +12,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxocc import geometry, road
-from jaxocc.scenes import SceneLayout
+from jaxocc.sim import geometry, road
+from jaxocc.sim.scenes import SceneLayout
 
 
 @struct.dataclass
@@ -37,39 +37,42 @@ def _uniform(key, shape, bounds):
 
 def occluder_box(layout: SceneLayout, difficulty) -> jnp.ndarray:
     """Box (5,) of the parked occluder at the crossing's corner, right of the road."""
-    gap = per_difficulty(layout.occluder_gap, difficulty)
-    s = layout.occluder_end_s - 0.5 * layout.occluder_length
-    l = layout.right_edge - gap - 0.5 * layout.occluder_width
+    gap = per_difficulty(layout.occluder.gap, difficulty)
+    s = layout.occluder.end_s - 0.5 * layout.occluder.length
+    l = layout.road.right_edge - gap - 0.5 * layout.occluder.width
     x, y, yaw = road.frenet_to_world(jnp.asarray(s, jnp.float32), l, layout)
-    return jnp.stack([x, y, yaw, 0.5 * layout.occluder_length, 0.5 * layout.occluder_width])
+    return jnp.stack([x, y, yaw, 0.5 * layout.occluder.length, 0.5 * layout.occluder.width])
 
 
 def barrier_circle(layout: SceneLayout, difficulty):
     """The barrier along the inside of the curve: a solid disc (centre (2,), radius) about the
     centre of curvature, its rim `barrier_gap` inside the road's inner edge."""
-    gap = per_difficulty(layout.barrier_gap, difficulty)
-    radius = layout.curve_radius - layout.left_edge - gap
+    gap = per_difficulty(layout.barrier.gap, difficulty)
+    radius = layout.road.curve_radius - layout.road.left_edge - gap
     return road.curvature_centre(layout), radius
 
 
 def sample_pedestrians(key, layout: SceneLayout, difficulty) -> Pedestrians:
-    """Random pedestrians for one episode (all arrays have leading size layout.n_pedestrians)."""
-    n = layout.n_pedestrians
+    """Random pedestrians for one episode (leading size layout.pedestrians.count; 0 where the
+    scene has none)."""
+    if layout.pedestrians is None:
+        return Pedestrians(waypoints=jnp.zeros((0, 3, 2)), t0=jnp.zeros((0,)), speed=jnp.zeros((0,)))
+    n = layout.pedestrians.count
     k_x, k_depth, k_cross, k_t0, k_speed = jax.random.split(key, 5)
-    gap = per_difficulty(layout.occluder_gap, difficulty)
-    back = layout.right_edge - gap - layout.occluder_width  # l of the occluder's far side
-    start_s = _uniform(k_x, (n,), (layout.occluder_end_s - layout.occluder_length, layout.crosswalk_s))
-    start_l = back - _uniform(k_depth, (n,), layout.ped_spawn_depth_range)
-    half_walk = 0.5 * layout.crosswalk_width - layout.ped_radius
-    cross_s = layout.crosswalk_s + _uniform(k_cross, (n,), (-half_walk, half_walk))
-    end_l = layout.left_edge + layout.ped_far_margin + jnp.zeros((n,))
+    gap = per_difficulty(layout.occluder.gap, difficulty)
+    back = layout.road.right_edge - gap - layout.occluder.width  # l of the occluder's far side
+    start_s = _uniform(k_x, (n,), (layout.occluder.end_s - layout.occluder.length, layout.crosswalk.s))
+    start_l = back - _uniform(k_depth, (n,), layout.pedestrians.spawn_depth_range)
+    half_walk = 0.5 * layout.crosswalk.width - layout.pedestrians.radius
+    cross_s = layout.crosswalk.s + _uniform(k_cross, (n,), (-half_walk, half_walk))
+    end_l = layout.road.left_edge + layout.pedestrians.far_margin + jnp.zeros((n,))
     s = jnp.stack([start_s, cross_s, cross_s], axis=1)
     l = jnp.stack([start_l, start_l, end_l], axis=1)
     x, y, _ = road.frenet_to_world(s, l, layout)
     return Pedestrians(
         waypoints=jnp.stack([x, y], axis=-1),
-        t0=_uniform(k_t0, (n,), layout.ped_spawn_time_range),
-        speed=_uniform(k_speed, (n,), layout.ped_speed_range),
+        t0=_uniform(k_t0, (n,), layout.pedestrians.spawn_time_range),
+        speed=_uniform(k_speed, (n,), layout.pedestrians.speed_range),
     )
 
 
@@ -89,8 +92,8 @@ def pedestrian_positions(peds: Pedestrians, t):
 def sample_stopped_vehicle(key, layout: SceneLayout):
     """Box (5,) of the stopped car in the ego lane, and whether it is there this episode."""
     k_on, k_s = jax.random.split(key)
-    present = jax.random.uniform(k_on) < layout.stopped_vehicle_prob
-    s = _uniform(k_s, (), layout.stopped_vehicle_s_range)
+    present = jax.random.uniform(k_on) < layout.stopped_vehicle.prob
+    s = _uniform(k_s, (), layout.stopped_vehicle.s_range)
     x, y, yaw = road.frenet_to_world(s, 0.0, layout)
-    box = jnp.stack([x, y, yaw, 0.5 * layout.vehicle_length, 0.5 * layout.vehicle_width])
+    box = jnp.stack([x, y, yaw, 0.5 * layout.stopped_vehicle.length, 0.5 * layout.stopped_vehicle.width])
     return box, present

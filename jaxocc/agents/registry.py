@@ -7,15 +7,16 @@ agents; n_quantiles = 1 for plain DQN / SAC); other config fields may be overrid
 conservative (cqr-*) agents value returns by q_1 by default; their `value` is the risk measure
 and may be set to another one (mean, cvar:ALPHA, q:K): `make("cqr-dqn-pi", ..., value="cvar:0.25")`
 is the risk-level ablation's agent, and value="mean" makes it exactly qr-dqn's config. The DQN
-family acts on the discrete trajectory grid `driving_actions` (or an env's own `n_actions`, like
+family acts on the discrete trajectory grid `driving_actions` (or an env's own discrete action space, like
 the cliff walk).
 """
 from __future__ import annotations
 
 import numpy as np
+from gymnax.environments import spaces
 
-from jaxocc.dqn import DQN, DQNConfig
-from jaxocc.sac import SAC, SACConfig
+from jaxocc.agents.dqn import DQN, DQNConfig
+from jaxocc.agents.sac import SAC, SACConfig
 
 FAMILIES = {"dqn": DQNConfig, "sac": SACConfig}
 
@@ -70,20 +71,35 @@ def config(name: str, **overrides):
 
 def driving_actions(env_params) -> np.ndarray:
     """The discrete trajectory grid (18, 2) of (v_f m/s, l_f m) for a driving scene's params."""
-    v_lim = float(env_params.layout.speed_limit)
+    v_lim = float(env_params.layout.road.speed_limit)
     return np.array([(f * v_lim, l) for f in SPEED_FRACTIONS for l in LATERAL_OFFSETS], np.float32)
 
 
+def env_table(name: str, env, env_params) -> dict:
+    """The actions of agent `name` on `env`, for `from_table`: a DQN's {"n_actions": n} on a
+    discrete action space, else {"actions": the driving grid (18, 2)}; a SAC's {"low", "high"}:
+    the box (2,) of the continuous action space."""
+    space = env.action_space(env_params)
+    if family(name) == "sac":
+        return {"low": space.low, "high": space.high}
+    if isinstance(space, spaces.Discrete):
+        return {"n_actions": space.n}
+    return {"actions": driving_actions(env_params)}
+
+
+def from_table(name: str, cfg, table: dict):
+    """The agent `name` with config `cfg` over the actions `table` (`env_table`'s, or a policy
+    file's): a DQN or a SAC, by the name's family."""
+    if family(name) == "sac":
+        return SAC(cfg, table["low"], table["high"])
+    if "actions" in table:
+        return DQN(cfg, len(table["actions"]), table["actions"])
+    return DQN(cfg, table["n_actions"])
+
+
 def build(name: str, cfg, env, env_params):
-    """The agent `name` with config `cfg` for `env`: a DQN over the env's discrete actions (its
-    `n_actions`, else the driving grid) or a SAC over the env's `action_bounds`."""
-    if family(name) == "dqn":
-        n = getattr(env, "n_actions", None)
-        if n is not None:
-            return DQN(cfg, n)
-        table = driving_actions(env_params)
-        return DQN(cfg, len(table), table)
-    return SAC(cfg, *env.action_bounds(env_params))
+    """The agent `name` with config `cfg` for `env`: from_table(name, cfg, env_table(...))."""
+    return from_table(name, cfg, env_table(name, env, env_params))
 
 
 def make(name: str, env, env_params, **overrides):

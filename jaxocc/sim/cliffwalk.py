@@ -6,7 +6,7 @@ cliff gives `cliff_reward` and ends the episode; reaching G ends it. Every actio
 right) is replaced by a move down with probability `slip`. The observation is the one-hot cell.
 
 Path 1 runs along the cliff (the row just above it); path 2 keeps at least a row of margin.
-Same gymnax-style API as the occlusion env; batch with jax.vmap.
+A gymnax environment like the driving scenes; batch with jax.vmap.
 """
 from __future__ import annotations
 
@@ -14,6 +14,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+from gymnax.environments import spaces
+
+from jaxocc.sim.environment import Environment
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 _MOVES = jnp.array([[-1, 0], [1, 0], [0, -1], [0, 1]])
@@ -35,14 +38,27 @@ class CliffState:
     t: jnp.ndarray
 
 
-class CliffWalk:
-    n_actions = 4
+class CliffWalk(Environment):
+    """The cliff walk as a gymnax environment (`jaxocc.sim.environment`)."""
+
+    @property
+    def default_params(self) -> CliffParams:
+        return CliffParams()
+
+    @property
+    def num_actions(self) -> int:
+        return 4
 
     def obs(self, state: CliffState, params: CliffParams):
         return jax.nn.one_hot(state.row * params.cols + state.col, params.rows * params.cols)
 
-    def observation_shape(self, params: CliffParams):
-        return (params.rows * params.cols,)
+    def observation_space(self, params: CliffParams) -> spaces.Box:
+        """The one-hot cell (rows * cols,)."""
+        return spaces.Box(0.0, 1.0, (params.rows * params.cols,), jnp.float32)
+
+    def action_space(self, params: CliffParams) -> spaces.Discrete:
+        """UP, DOWN, LEFT, RIGHT."""
+        return spaces.Discrete(4)
 
     def check_params(self, params: CliffParams) -> CliffParams:
         if params.rows < 2 or params.cols < 3:
@@ -56,13 +72,6 @@ class CliffWalk:
     def observe(self, state: CliffState, params: CliffParams, first=False):
         del first
         return self.obs(state, params), state
-
-    def reset(self, key, params: CliffParams):
-        return self.observe(self.initial_state(key, params), self.check_params(params))
-
-    def step(self, key, state: CliffState, action, params: CliffParams):
-        new, reward, done, info = self.transition(key, state, action, params)
-        return self.obs(new, params), new, reward, done, info
 
     def transition(self, key, state: CliffState, action, params: CliffParams):
         slipped = jax.random.uniform(key) < params.slip
@@ -78,19 +87,19 @@ class CliffWalk:
         reward = jnp.where(cliff, params.cliff_reward, -1.0)
         new = CliffState(row=row, col=col, t=t)
         info = {"terminated": terminated, "truncated": truncated, "collision": cliff, "success": goal}
-        return new, reward, terminated | truncated, info
+        return new, reward, terminated, info
 
     def greedy_path(self, choose, params: CliffParams, max_len: int = 50):
         """Cells [(row, col), ...] visited from S by the deterministic policy choose(obs) -> action,
         without slips, until the episode ends."""
-        _, state = self.reset(None, params)
+        _, state = self.reset(jax.random.PRNGKey(0), params)
         path = [(int(state.row), int(state.col))]
         no_slip = params.replace(slip=0.0)
         for _ in range(max_len):
             action = int(choose(self.obs(state, params)))
-            _, state, _, done, _ = self.step(jax.random.PRNGKey(0), state, action, no_slip)
+            _, state, _, terminated, _ = self.step_env(jax.random.PRNGKey(0), state, action, no_slip)
             path.append((int(state.row), int(state.col)))
-            if bool(done):
+            if bool(terminated) or bool(self.is_truncated(state, params)):
                 break
         return path
 

@@ -9,7 +9,7 @@ agent updates on uniform minibatches, once `learning_starts` env steps have been
 The curriculum raises the env's difficulty by one level every `curriculum_period` env steps
 (per seed), from the env params' difficulty up to 5; the paper's schedule is 1 + steps // 50k.
 
-An agent (jaxocc.dqn.DQN, jaxocc.sac.SAC) provides:
+An agent (jaxocc.agents.dqn.DQN, jaxocc.agents.sac.SAC) provides:
 
     init(key, obs) -> agent state (a pytree; obs is a batch of observations)
     explore(state, obs, key, env_steps) -> actions (num_envs, ...) as stored in the buffer
@@ -26,9 +26,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxocc import buffer as replay
-from jaxocc.scenes import N_DIFFICULTIES
-from jaxocc.wrappers import AutoReset
+from jaxocc.training import buffer as replay
+from jaxocc.sim.scenes import N_DIFFICULTIES
 
 _UINT8_MAX = 255
 
@@ -76,11 +75,11 @@ class TrainState(NamedTuple):
 
 
 class Loop:
-    """Training of `agent` on `env` (gymnax style, see jaxocc.wrappers.AutoReset) with `env_params`."""
+    """Training of `agent` on `env` (a `jaxocc.sim.environment.Environment`: its step auto-resets) with `env_params`."""
 
     def __init__(self, env, env_params, agent, cfg: LoopConfig):
         self.cfg = cfg.validate()
-        self.env = AutoReset(env)
+        self.env = env
         self.env_params = env.check_params(env_params)
         self.agent = agent
 
@@ -127,12 +126,12 @@ class Loop:
         n = cfg.num_envs
         action = self.agent.explore(ts.agent, ts.obs, k_act, ts.env_steps)
         params = self.params_at(ts.env_steps)
-        obs, env_state, reward, done, info = jax.vmap(self.env.step, in_axes=(0, 0, 0, None))(
+        obs, env_state, reward, terminated, truncated, info = jax.vmap(self.env.step, in_axes=(0, 0, 0, None))(
             jax.random.split(k_env, n), ts.env_state, self.agent.env_action(action), params
         )
         buffer = replay.add(ts.buffer, {
-            "obs": self.encode(ts.obs), "next_obs": self.encode(info["final_obs"]), "action": action,
-            "reward": reward, "terminated": info["terminated"],
+            "obs": self.encode(ts.obs), "next_obs": self.encode(info["final_observation"]), "action": action,
+            "reward": reward, "terminated": terminated,
         })
         env_steps = ts.env_steps + n
         ret = ts.episode_return + reward
@@ -150,6 +149,7 @@ class Loop:
             return agent_state, jnp.zeros(cfg.updates_per_step)
 
         agent_state, loss = jax.lax.cond(env_steps >= cfg.learning_starts, learn, wait, ts.agent)
+        done = terminated | truncated
         metrics = {
             "episodes": jnp.sum(done),
             "return_sum": jnp.sum(jnp.where(done, ret, 0.0)),

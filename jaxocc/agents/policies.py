@@ -1,16 +1,16 @@
 """Exported policies: small standalone files with the params and the config needed to act.
 
-    policy = jaxocc.policies.load("checkpoints/pedestrian_crossing/cqr-dqn-pi/policy-seed0.msgpack")
+    policy = jaxocc.agents.policies.load("checkpoints/pedestrian_crossing/cqr-dqn-pi/policy-seed0.msgpack")
     action = policy.act(obs)        # jittable; obs (..., H, W, 4) -> (..., 2) = (v_f m/s, l_f m)
 
 A file is flax msgpack (never pickle): a header (format, agent name, scenario, observation shape,
 the agent's config, the action table or bounds) and the policy params. It needs no env to load.
+`policy_for` gives the act function of a planner name or a policy file, checked against an env.
 """
 from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import pathlib
 from typing import Any, Callable, Tuple
 
@@ -20,8 +20,9 @@ import numpy as np
 from flax import serialization
 
 from jaxocc import agents
-from jaxocc.dqn import DQN
-from jaxocc.sac import SAC
+from jaxocc.agents import planners
+from jaxocc.agents.dqn import DQN
+from jaxocc.files import atomic_write
 
 FORMAT = "jaxocc-policy"
 VERSION = 1
@@ -58,10 +59,7 @@ class Policy:
 
 def _agent_and_template(name: str, cfg_fields: dict, obs_shape, table):
     cfg = agents.config(name, **{k: v for k, v in cfg_fields.items() if k not in agents.fixed_fields(name)})
-    if agents.family(name) == "dqn":
-        agent = DQN(cfg, len(table["actions"]), table["actions"])
-    else:
-        agent = SAC(cfg, table["low"], table["high"])
+    agent = agents.from_table(name, cfg, table)
     state = jax.eval_shape(lambda: agent.init(jax.random.PRNGKey(0), jnp.zeros((1,) + tuple(obs_shape))))
     return agent, agent.policy_params(state)
 
@@ -85,11 +83,7 @@ def export(path, name: str, agent, params, scenario: str, obs_shape, meta: dict 
         "table": action_table(agent),
         "params": serialization.to_state_dict(jax.device_get(params)),
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_bytes(serialization.msgpack_serialize(payload))
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, serialization.msgpack_serialize(payload))
 
 
 def load(path) -> Policy:
@@ -113,3 +107,19 @@ def load(path) -> Policy:
     params = jax.tree.map(jnp.asarray, params)
     return Policy(agent=name, scenario=header["scenario"], obs_shape=tuple(header["obs_shape"]),
                   params=params, act_fn=jax.jit(agent.act), meta=header["meta"], config=agent.cfg)
+
+
+def policy_for(policy: str, env, env_params) -> Callable:
+    """act(obs) -> action for a planner name or an exported policy file; clear errors otherwise."""
+    if policy in planners.PLANNERS:
+        return planners.for_env(policy, env, env_params)
+    path = pathlib.Path(policy)
+    if not path.suffix == ".msgpack" and not path.exists():
+        raise ValueError(f"unknown planner {policy!r}; valid planners: {', '.join(planners.PLANNERS)}, "
+                         "or the path of an exported policy (.msgpack)")
+    loaded = load(path)
+    if loaded.scenario != env.name:
+        raise PolicyFileError(
+            f"{path} was trained on {loaded.scenario!r}; evaluate it on that scenario, not {env.name!r}")
+    loaded.check_obs_shape(env.observation_space(env_params).shape)
+    return loaded.act

@@ -1,0 +1,87 @@
+"""Evaluate a policy (a planner or an exported agent) with deterministic actions.
+
+    python -m jaxocc.evaluate --policy aware --scenario curved_road [--steps 10000] [--seeds 3]
+    python -m jaxocc.evaluate --policy checkpoints/curved_road/qr-dqn/policy-seed0.msgpack
+
+Runs `num_envs` auto-reset envs at difficulty 5 (by default) for `steps` env steps per seed in
+one compiled `lax.scan`, and reports the paper's metrics (`jaxocc.evaluation.metrics`) with 95% intervals
+over episodes and, with several seeds, over seeds. With --out, the JSON file is rewritten after
+every seed, so a long evaluation loses nothing done.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pathlib
+from typing import Callable
+
+import jax
+
+from jaxocc.evaluation import metrics
+from jaxocc.agents import planners
+from jaxocc.agents.policies import policy_for
+from jaxocc.files import atomic_write
+from jaxocc.sim.env import make
+from jaxocc.sim.scenes import SCENES
+from jaxocc.sim import rollout
+
+LOG_FIELDS = ("collision", "success", "truncated", "speed", "accel")
+
+
+def evaluation_log(act: Callable, env, env_params, steps: int, num_envs: int, key, extra=()) -> dict:
+    """A log (see jaxocc.evaluation.metrics) of ceil(steps / num_envs) vector steps of act(obs),
+    with the `extra` info fields too (e.g. "progress", "lateral_offset": the ego's s and l)."""
+    k_reset, k_run = jax.random.split(key)
+    record = rollout.fields(*LOG_FIELDS, *extra)
+    run = jax.jit(lambda keys, k: rollout.rollout(env, env_params, lambda obs, _: act(obs), keys, k,
+                                                  math.ceil(steps / num_envs), record)[1])
+    return jax.device_get(run(jax.random.split(k_reset, num_envs), k_run))
+
+
+def evaluate(policy: str, scenario: str, steps: int = 10_000, seeds: int = 1, num_envs: int = 64,
+             difficulty: int = 5, seed: int = 0, out=None) -> dict:
+    """The metrics of `policy` on `scenario`: per seed and over seeds. Writes `out` (JSON) as it goes."""
+    if scenario not in SCENES:
+        raise ValueError(f"unknown scenario {scenario!r}; valid scenarios: {', '.join(SCENES)}")
+    for name, value in (("steps", steps), ("seeds", seeds), ("num_envs", num_envs)):
+        if value <= 0:
+            raise ValueError(f"{name} must be > 0, got {value}")
+    env = make(scenario)
+    env_params = env.make_params(difficulty=difficulty)
+    act = policy_for(policy, env, env_params)
+    result = {"policy": policy, "scenario": scenario, "difficulty": difficulty, "steps_per_seed": steps,
+              "num_envs": num_envs, "seed": seed, "per_seed": []}
+    for i in range(seeds):
+        log = evaluation_log(act, env, env_params, steps, num_envs, jax.random.PRNGKey(seed + i))
+        result["per_seed"].append(metrics.summarise(log))
+        result["summary"] = metrics.over_seeds(result["per_seed"]) if seeds > 1 else result["per_seed"][0]
+        if out is not None:
+            atomic_write(out, json.dumps(result, indent=2))
+    return result
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", required=True, help=f"{', '.join(planners.PLANNERS)} or a policy .msgpack")
+    parser.add_argument("--scenario", default="pedestrian_crossing", help=f"one of: {', '.join(SCENES)}")
+    parser.add_argument("--steps", type=int, default=10_000, help="env steps per seed")
+    parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--envs", type=int, default=64)
+    parser.add_argument("--difficulty", type=int, default=5)
+    parser.add_argument("--out", type=pathlib.Path, default=None)
+    args = parser.parse_args(argv)
+    try:
+        r = evaluate(args.policy, args.scenario, args.steps, args.seeds, args.envs, args.difficulty,
+                     args.seed, args.out)
+    except ValueError as e:
+        parser.exit(2, f"error: {e}\n")
+    s = r["summary"]
+    print(f"{args.policy} on {args.scenario}: r_bar {s['r_bar']:.2f}, collisions {s['collision_pct']:.2f}%, "
+          f"v_bar {s['v_bar']:.2f} m/s, a5 {s['a5']:.2f} m/s^2, {s['episodes']} episodes")
+    return r
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,206 @@
+"""The occlusion environment: gymnax's API over pure functions of dataclass state and params.
+
+    env = jaxocc.make("pedestrian_crossing")
+    params = env.default_params                      # or env.make_params(difficulty=3, ...)
+    obs, state = env.reset(key, params)
+    obs, state, reward, terminated, truncated, info = env.step(key, state, action, params)  # auto-reset
+    obs, state, reward, terminated, info = env.step_env(key, state, action, params)         # no reset
+
+A step composes the ego's motion (`dynamics`) on sub-steps with the collision model (`collision`),
+the reward (`reward`) and the observation model (`observation`). Everything is jittable and
+vmappable; batch with `jax.vmap`.
+"""
+from __future__ import annotations
+
+import os
+from typing import Dict, Tuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnax.environments import spaces
+
+from jaxocc.sim import actors, collision, dynamics, observation, reward
+from jaxocc.sim.dynamics import DynamicsParams, EgoState
+from jaxocc.sim.environment import Environment
+from jaxocc.sim.ogm import GridParams
+from jaxocc.sim.scenes import N_DIFFICULTIES, SceneLayout, get_layout
+from jaxocc.sim.state import EnvParams, EnvState
+
+
+def _check_finite_callback(bad):
+    if np.any(bad):
+        raise FloatingPointError(
+            "jaxocc: the action contains NaN or inf. Actions must be finite (v_f m/s, l_f m); "
+            "check the policy's output."
+        )
+
+
+class Env(Environment):
+    """One scene's environment. Build it with `jaxocc.make(scene)`."""
+
+    def __init__(self, layout: SceneLayout, checked: bool = False):
+        self.layout = layout.validate()
+        self.checked = checked
+
+    @property
+    def name(self) -> str:
+        return self.layout.name
+
+    # ------------------------------------------------------------------ params
+    @property
+    def default_params(self) -> EnvParams:
+        return self.make_params()
+
+    def make_params(self, difficulty=1, grid: GridParams | None = None, **fields) -> EnvParams:
+        """EnvParams for this scene, validated. `fields` override EnvParams fields by name."""
+        v_lim = self.layout.road.speed_limit
+        dyn = fields.pop("dynamics", DynamicsParams(v_f_range=(-6.0, v_lim + 5.0)))
+        if "temperature" in fields and "smooth" not in fields and not isinstance(fields["temperature"], jax.core.Tracer):
+            fields["smooth"] = float(np.max(fields["temperature"])) > 0
+        params = EnvParams(
+            layout=fields.pop("layout", self.layout),
+            grid=grid if grid is not None else GridParams(),
+            dynamics=dyn,
+            difficulty=difficulty,
+            **fields,
+        )
+        return params.validate()
+
+    def check_params(self, params: EnvParams) -> EnvParams:
+        """`params`, validated and checked to be EnvParams of this scene (else a clear error)."""
+        if not isinstance(params, EnvParams):
+            raise TypeError(f"params must be EnvParams, got {type(params).__name__}")
+        if params.layout.name != self.layout.name:
+            raise ValueError(
+                f"params are for scene {params.layout.name!r} but this env is {self.layout.name!r}"
+            )
+        return params.validate()
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, params: EnvParams) -> spaces.Box:
+        """(size, size, 4): OGM, OGM, road in [0, 1]; the speed plane v / speed_scale in [0,
+        max(1, v_f max / speed_scale)] (the speed never exceeds the largest target)."""
+        shape = (params.grid.size, params.grid.size, 4)
+        speed_high = max(1.0, params.dynamics.v_f_range[1] / params.speed_scale)
+        high = np.ones(shape, np.float32)
+        high[..., 3] = speed_high
+        return spaces.Box(0.0, jnp.asarray(high), shape, jnp.float32)
+
+    def action_space(self, params: EnvParams) -> spaces.Box:
+        """(v_f m/s, l_f m) in the box actions are clipped into."""
+        dyn = params.dynamics
+        low = jnp.array([dyn.v_f_range[0], dyn.l_f_range[0]], jnp.float32)
+        high = jnp.array([dyn.v_f_range[1], dyn.l_f_range[1]], jnp.float32)
+        return spaces.Box(low, high, (2,), jnp.float32)
+
+    @property
+    def num_actions(self) -> int:
+        return 2
+
+    # ------------------------------------------------------------------ the step's pieces
+    def initial_state(self, key, params: EnvParams) -> EnvState:
+        """A new episode's state, before anything is observed (its `ogm` is not yet set)."""
+        lay = params.layout
+        difficulty = jnp.clip(jnp.asarray(params.difficulty, jnp.int32), 1, N_DIFFICULTIES)
+        k_v, k_ped, k_veh = jax.random.split(key, 3)
+        lo, hi = lay.ego.speed0_range
+        v0 = lo + (hi - lo) * jax.random.uniform(k_v)
+        zero = jnp.zeros((), jnp.float32)
+        ego = EgoState(s=zero, l=zero, v=v0, heading=zero)
+
+        boxes, box_on = [], []
+        if lay.occluder is not None:
+            boxes.append(actors.occluder_box(lay, difficulty))
+            box_on.append(jnp.array(True))
+        if lay.stopped_vehicle is not None:
+            box, present = actors.sample_stopped_vehicle(k_veh, lay)
+            boxes.append(box)
+            box_on.append(present)
+        if lay.barrier is not None:
+            centre, radius = actors.barrier_circle(lay, difficulty)
+        else:
+            centre, radius = jnp.zeros(2), zero
+        return EnvState(
+            ego=ego,
+            accel=zero,
+            t=jnp.zeros((), jnp.int32),
+            difficulty=difficulty,
+            peds=actors.sample_pedestrians(k_ped, lay, difficulty),
+            boxes=jnp.stack(boxes) if boxes else jnp.zeros((0, 5)),
+            box_on=jnp.stack(box_on) if box_on else jnp.zeros((0,), bool),
+            barrier_centre=centre,
+            barrier_radius=jnp.asarray(radius, jnp.float32),
+            ogm=jnp.zeros((params.grid.size, params.grid.size)),
+        )
+
+    def observe(self, state: EnvState, params: EnvParams, first=False) -> Tuple[jnp.ndarray, EnvState]:
+        """(obs, state with its `ogm` updated): `jaxocc.sim.observation.observe`."""
+        return observation.observe(state, params, first)
+
+    def transition(
+        self, key, state: EnvState, action, params: EnvParams
+    ) -> Tuple[EnvState, jnp.ndarray, jnp.ndarray, Dict[str, jnp.ndarray]]:
+        """One step (step_seconds) under action (v_f m/s, l_f m) without the observation:
+        (state, reward, terminated, info). The state's `ogm` is still the previous step's.
+
+        The action is clipped into the action space. A non-finite action raises in checked mode;
+        otherwise it is replaced by "hold speed and offset" and info["invalid_action"] is set.
+        `key` is unused (the scene is random only at reset).
+        """
+        del key
+        dyn, lay = params.dynamics, params.layout
+        action = jnp.asarray(action, jnp.float32)
+        invalid = ~jnp.all(jnp.isfinite(action))
+        if self.checked:
+            jax.debug.callback(_check_finite_callback, invalid)
+        hold = jnp.stack([state.ego.v, state.ego.l])
+        action = jnp.where(invalid, hold, dynamics.clip_action(jnp.nan_to_num(action), dyn))
+
+        h = dyn.step_seconds / dyn.n_substeps
+        t_start = state.t.astype(jnp.float32) * dyn.step_seconds
+
+        def body(carry, k):
+            ego, survival = carry
+            new = dynamics.substep(ego, action, dyn)
+            p = collision.collision_probability(state, new, t_start + (k + 1) * h, params)
+            # Freeze the ego once it has surely collided (the hard mode's first colliding sub-step).
+            ego = jax.tree.map(lambda a, b: jnp.where(survival <= 0.0, a, b), ego, new)
+            return (ego, survival * (1.0 - p)), None
+
+        (ego, survival), _ = jax.lax.scan(
+            body, (state.ego, jnp.ones((), jnp.float32)), jnp.arange(dyn.n_substeps)
+        )
+        collided = survival <= 0.0
+        accel = (ego.v - state.ego.v) / dyn.step_seconds
+        success = (ego.s >= lay.road.length) & ~collided
+        terminated = collided | success
+        t = state.t + 1
+        truncated = (t >= params.max_steps) & ~terminated
+        # The expected reward: 0 on collision, so the hard mode's reward where p is 0 or 1.
+        r = survival * reward.reward(ego.v, accel, ego.l, False, lay.road.speed_limit)
+        info = {
+            "speed": ego.v,
+            "accel": accel,
+            "lateral_offset": ego.l,
+            "progress": ego.s,
+            "collision": collided,
+            "collision_prob": 1.0 - survival,  # 0 or 1 but in the smooth mode
+            "success": success,
+            "terminated": terminated,
+            "truncated": truncated,
+            "difficulty": state.difficulty,
+            "invalid_action": invalid,
+        }
+        return state.replace(ego=ego, accel=accel, t=t), r, terminated, info
+
+
+def make(scene: str, checked: bool | None = None) -> Env:
+    """The environment of scene `scene` ("pedestrian_crossing" or "curved_road").
+
+    checked=True (or the environment variable JAXOCC_CHECKED=1) raises on a non-finite action,
+    inside jit and vmap too, instead of replacing it.
+    """
+    if checked is None:
+        checked = os.environ.get("JAXOCC_CHECKED", "0") not in ("", "0")
+    return Env(get_layout(scene), checked=checked)

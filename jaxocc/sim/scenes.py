@@ -1,0 +1,156 @@
+"""Scene layouts: the single definition of each scene's geometry, as nested optional parts.
+
+A `SceneLayout` holds plain numbers (metres, seconds, m/s) and nothing JAX-specific, so the SUMO
+harness rebuilds the same scene from it. It is the road and the ego, plus the parts a scene has:
+a crosswalk, an occluder, pedestrians, a barrier, a stopped vehicle; a part a scene lacks is None
+(so `layout.barrier is None` is how code asks "has this scene a barrier?"). The JAX simulator
+carries the layout inside `EnvParams`, where its float fields are pytree leaves (a curriculum or
+a gradient can change them without a recompile) and its structure (which parts exist, counts,
+the name) is static.
+
+World frame: the ego lane's centre line starts at the origin heading +x. The Frenet frame of that
+lane is s (m, along the centre line) and l (m, to the left). A curved road turns left with constant
+radius, its centre of curvature at (0, curve_radius).
+"""
+from __future__ import annotations
+
+from typing import Optional, Tuple
+
+from flax import struct
+
+Range = Tuple[float, float]
+PerDifficulty = Tuple[float, float, float, float, float]
+
+N_DIFFICULTIES = 5
+
+
+@struct.dataclass
+class Road:
+    """The carriageway. A straight road runs along +x; a curved one (curve_radius set) turns left."""
+
+    length: float  # reaching s >= length ends the episode
+    lane_width: float
+    sidewalk_width: float  # on both sides of the carriageway; 0 = none
+    speed_limit: float  # v_lim of the reward (m/s)
+    lanes_left: int = struct.field(pytree_node=False, default=0)  # lanes left of the ego lane (oncoming)
+    curve_radius: Optional[float] = None  # radius of the ego lane's centre line; None: straight
+
+    @property
+    def curved(self) -> bool:
+        return self.curve_radius is not None
+
+    @property
+    def right_edge(self) -> float:
+        """l of the carriageway's right edge (m)."""
+        return -0.5 * self.lane_width
+
+    @property
+    def left_edge(self) -> float:
+        """l of the carriageway's left edge (m)."""
+        return (0.5 + self.lanes_left) * self.lane_width
+
+
+@struct.dataclass
+class Ego:
+    length: float
+    width: float
+    speed0_range: Range  # initial speed ~ U(range), m/s
+
+
+@struct.dataclass
+class Crosswalk:
+    s: float  # s of the crosswalk's centre line
+    width: float
+
+
+@struct.dataclass
+class Occluder:
+    """A parked vehicle right of the road, ending at `end_s`."""
+
+    length: float
+    width: float
+    end_s: float  # s of the occluder's end nearest the crosswalk
+    gap: PerDifficulty  # gap from the right road edge to the occluder, per difficulty
+
+
+@struct.dataclass
+class Pedestrians:
+    """How pedestrians are spawned: behind the occluder, then across the crosswalk."""
+
+    count: int = struct.field(pytree_node=False)
+    radius: float
+    speed_range: Range
+    spawn_time_range: Range  # each pedestrian appears at t0 ~ U(range)
+    spawn_depth_range: Range  # how far behind the occluder's far side it appears
+    far_margin: float  # how far beyond the far road edge it walks
+
+
+@struct.dataclass
+class Barrier:
+    """A solid disc inside the curve."""
+
+    gap: PerDifficulty  # gap from the inner road edge to the barrier, per difficulty
+
+
+@struct.dataclass
+class StoppedVehicle:
+    """A car standing in the ego lane in some episodes."""
+
+    prob: float  # probability that it is there in an episode
+    s_range: Range  # its centre's s ~ U(range)
+    length: float
+    width: float
+
+
+@struct.dataclass
+class SceneLayout:
+    """Geometry and actor distributions of one scene. Lengths in m, times in s, speeds in m/s."""
+
+    name: str = struct.field(pytree_node=False)
+    road: Road
+    ego: Ego
+    crosswalk: Optional[Crosswalk] = None
+    occluder: Optional[Occluder] = None
+    pedestrians: Optional[Pedestrians] = None
+    barrier: Optional[Barrier] = None
+    stopped_vehicle: Optional[StoppedVehicle] = None
+
+    def validate(self) -> "SceneLayout":
+        """Raise ValueError on parts that do not fit together; return self."""
+        if self.crosswalk is not None and self.road.curved:
+            raise ValueError("a crosswalk is only supported on a straight road")
+        if self.pedestrians is not None and (self.crosswalk is None or self.occluder is None):
+            raise ValueError("pedestrians need a crosswalk to cross and an occluder to appear behind")
+        if self.barrier is not None and not self.road.curved:
+            raise ValueError("a barrier is only supported inside a curved road")
+        return self
+
+
+EGO = Ego(length=4.5, width=1.8, speed0_range=(0.5, 1.0))  # speed0_range is replaced per scene
+
+PEDESTRIAN_CROSSING = SceneLayout(
+    name="pedestrian_crossing",
+    road=Road(length=120.0, lane_width=3.5, sidewalk_width=2.5, speed_limit=10.0, lanes_left=1),
+    ego=EGO.replace(speed0_range=(5.0, 10.0)),
+    crosswalk=Crosswalk(s=75.0, width=4.0),
+    occluder=Occluder(length=8.0, width=2.5, end_s=72.5, gap=(4.0, 3.0, 2.0, 1.0, 0.3)),
+    pedestrians=Pedestrians(count=4, radius=0.3, speed_range=(1.0, 2.0), spawn_time_range=(0.0, 8.0),
+                            spawn_depth_range=(0.5, 3.0), far_margin=3.0),
+)
+
+CURVED_ROAD = SceneLayout(
+    name="curved_road",
+    road=Road(length=150.0, lane_width=3.5, sidewalk_width=0.0, speed_limit=15.0, curve_radius=60.0),
+    ego=EGO.replace(speed0_range=(7.5, 15.0)),
+    barrier=Barrier(gap=(6.0, 4.5, 3.0, 1.5, 0.5)),
+    stopped_vehicle=StoppedVehicle(prob=0.5, s_range=(40.0, 135.0), length=4.5, width=1.8),
+)
+
+SCENES = {layout.name: layout for layout in (PEDESTRIAN_CROSSING, CURVED_ROAD)}
+
+
+def get_layout(name: str) -> SceneLayout:
+    """The layout of scene `name`; raises ValueError listing the valid names."""
+    if name not in SCENES:
+        raise ValueError(f"unknown scene {name!r}; valid scenes: {', '.join(sorted(SCENES))}")
+    return SCENES[name]

@@ -1,0 +1,101 @@
+"""The driving env's params and state, and the world they describe at a time t.
+
+`EnvParams` configures an episode (the layout, grid, dynamics, difficulty, time limit, smooth mode);
+`EnvState` is one episode's state. `ego_box` and `obstacles` read the world out of them for the
+observation (`jaxocc.sim.observation`) and the collision model (`jaxocc.sim.collision`).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from jaxocc.sim import actors, ogm, road
+from jaxocc.sim.dynamics import DynamicsParams, EgoState
+from jaxocc.sim.ogm import GridParams
+from jaxocc.sim.scenes import N_DIFFICULTIES, SceneLayout
+
+
+def _concrete(x) -> bool:
+    return not isinstance(x, jax.core.Tracer)
+
+
+@struct.dataclass
+class EnvParams:
+    """Everything that configures an episode. Float fields may be traced (no recompile)."""
+
+    layout: SceneLayout
+    grid: GridParams = GridParams()
+    dynamics: DynamicsParams = DynamicsParams()
+    difficulty: Any = 1  # 1..5; a traced value outside the range is clipped
+    max_steps: Any = 30  # time limit (steps); reaching it truncates the episode
+    speed_scale: float = 20.0  # speed channel = v / speed_scale
+    # The smooth mode (jaxocc.sim.smooth): collisions, visibility and occupancy relaxed with this
+    # temperature (m); the step carries a collision probability instead of ending the episode.
+    smooth: bool = struct.field(pytree_node=False, default=False)
+    temperature: Any = 0.0
+
+    def validate(self) -> "EnvParams":
+        """Raise ValueError on a bad concrete value; return self. Traced values are not checked."""
+        self.grid.validate()
+        self.layout.validate()
+        d = self.difficulty
+        if _concrete(d):
+            d_arr = np.asarray(d)
+            if d_arr.shape != () or d_arr != np.round(d_arr) or not 1 <= int(d_arr) <= N_DIFFICULTIES:
+                raise ValueError(f"difficulty must be an int in 1..{N_DIFFICULTIES}, got {d!r}")
+        m = self.max_steps
+        if _concrete(m) and not int(m) > 0:
+            raise ValueError(f"max_steps must be > 0, got {m!r}")
+        temp = self.temperature
+        if _concrete(temp):
+            if not float(np.min(temp)) >= 0:
+                raise ValueError(f"temperature must be >= 0 (m; 0 is the hard simulator), got {temp!r}")
+            if not self.smooth and float(np.max(temp)) != 0:
+                raise ValueError("a temperature only applies in the smooth mode: pass smooth=True")
+        if self.dynamics.n_substeps <= 0:
+            raise ValueError(f"n_substeps must be > 0, got {self.dynamics.n_substeps!r}")
+        return self
+
+
+@struct.dataclass
+class EnvState:
+    """One episode's state. Obstacles are fixed at reset (a curriculum change applies next episode)."""
+
+    ego: EgoState
+    accel: jnp.ndarray  # mean acceleration of the last step (m/s^2)
+    t: jnp.ndarray  # int32, steps elapsed
+    difficulty: jnp.ndarray  # int32, difficulty the episode was built at
+    peds: actors.Pedestrians
+    boxes: jnp.ndarray  # (m, 5) static boxes: occluder and/or stopped vehicle
+    box_on: jnp.ndarray  # (m,) bool
+    barrier_centre: jnp.ndarray  # (2,)
+    barrier_radius: jnp.ndarray  # () m; unused where the layout has no barrier
+    ogm: jnp.ndarray  # (size, size) the OGM observed at time t
+
+
+def ego_box(ego: EgoState, params: EnvParams) -> jnp.ndarray:
+    """World box (5,) of the ego footprint."""
+    lay = params.layout
+    x, y, yaw = road.frenet_to_world(ego.s, ego.l, lay)
+    return jnp.stack([x, y, yaw + ego.heading, 0.5 * lay.ego.length, 0.5 * lay.ego.width])
+
+
+def obstacles(state: EnvState, t, params: EnvParams) -> ogm.Obstacles:
+    """The obstacles at time t (s), world frame."""
+    lay = params.layout
+    centres, on = actors.pedestrian_positions(state.peds, t)
+    k = 0 if lay.barrier is None else 1
+    radius = 0.0 if lay.pedestrians is None else lay.pedestrians.radius
+    return ogm.Obstacles(
+        ped_centres=centres,
+        ped_radius=jnp.asarray(radius, jnp.float32),
+        ped_on=on,
+        boxes=state.boxes,
+        box_on=state.box_on,
+        barrier_centres=state.barrier_centre[None][:k],
+        barrier_radii=state.barrier_radius[None][:k],
+    )
