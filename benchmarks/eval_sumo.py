@@ -26,6 +26,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from jaxocc.agents.policies import PolicyFileError, policy_for
 from jaxocc.evaluation import metrics
+from jaxocc.files import check_writable
 from jaxocc.evaluation.table import AGENTS, DEFAULT_CHECKPOINTS, METRICS, PLANNERS, SCENES, policy_path
 from jaxocc.sim.env import make
 from sumo_bridge import evaluation
@@ -117,6 +118,7 @@ def main(argv=None):
         parser.error("--difficulty must be in 1..5")
 
     try:
+        check_writable(args.out)
         binary("sumo"), binary("netconvert"), libsumo()
         plan = policies_for(args)
         check_policies(plan, args.difficulty)

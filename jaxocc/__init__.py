@@ -5,7 +5,7 @@ Layers, each importing only from those above it in this list: `jaxocc.sim` (the 
 `jaxocc.training` (replay, the compiled loop, runs and checkpoints) and `jaxocc.evaluation`
 (metrics, evaluation, Table 1, ablations, the demo).
 """
-from jaxocc.sim.env import Env, make
+from jaxocc.sim.env import Env, InvalidActionError, clear_errors, make
 from jaxocc.sim.ogm import FREE, OCCUPIED, UNKNOWN, GridParams
 from jaxocc.sim.scenes import SCENES, SceneLayout, get_layout
 from jaxocc.sim.state import EnvParams, EnvState
@@ -15,11 +15,13 @@ __all__ = [
     "EnvParams",
     "EnvState",
     "FREE",
+    "InvalidActionError",
     "GridParams",
     "OCCUPIED",
     "SCENES",
     "SceneLayout",
     "UNKNOWN",
+    "clear_errors",
     "get_layout",
     "make",
 ]

@@ -5,6 +5,20 @@ import os
 import pathlib
 
 
+def check_writable(folder) -> pathlib.Path:
+    """Create `folder` if needed and check that a file can be written in it, before any work
+    starts; raises ValueError saying what is wrong otherwise. Returns the folder."""
+    folder = pathlib.Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".jaxocc-write-check-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"cannot write to {folder}: {e.strerror or e}; choose another output place") from None
+    return folder
+
+
 def atomic_write(path, data: bytes | str) -> pathlib.Path:
     """Write `data` (str as UTF-8) to `path`, creating its folder: to PATH.PID.tmp, then renamed
     over `path`, so a reader sees the old file or the new one, never part of one (and processes

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import os
 import pathlib
+import warnings
 
 import gymnasium
 import jax
@@ -97,6 +98,8 @@ class SumoEnv:
         self._error_log = str(pathlib.Path(self.network.net_file).with_name(f"sumo-errors-{os.getpid()}.log"))
         self._state = None
         self._barrier = None
+        self._closed = False
+        self._last = None  # (obs, info) of the last step, returned again by a step after the end
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -141,7 +144,8 @@ class SumoEnv:
             raise SumoError(f"SUMO did not start on {self.network.net_file}: {e}.{self._sumo_said()}") from e
 
     def close(self) -> None:
-        """Stop this env's SUMO (safe to call twice)."""
+        """Stop this env's SUMO (safe to call twice; `reset` starts it again)."""
+        self._closed, self._state = True, None
         if self._started:
             try:
                 self.traci.close()
@@ -168,6 +172,7 @@ class SumoEnv:
         scene = self.start_episode(seed, key, scene)
         self._ego = scene.ego
         obs, self._state = self._observe(self._sensed(scene), True)
+        self._closed, self._last = False, None
         return np.asarray(obs), {"sumo_time": self.traci.simulation.getTime()}
 
     def start_episode(self, seed: int = 0, key=None, scene=None):
@@ -303,14 +308,27 @@ class SumoEnv:
     def step(self, action):
         """Advance one step (1 s = n_substeps SUMO steps) under action (v_f m/s, l_f m).
 
-        Returns (obs, reward, terminated, truncated, info), as the JAX env (info has the same
-        keys, plus "sumo_collision"). A non-finite action raises ValueError.
+        Returns (obs, reward, terminated, truncated, info), as the JAX env's `step_env` (info has
+        the same keys, plus "sumo_collision"). A non-finite action raises ValueError. A step after
+        the episode ended is a no-op, as in the JAX env: the ended scene observed again (its
+        previous-OGM frame now the current one), reward 0,
+        terminated / truncated repeated, info["episode_over"] set (and a warning: call reset()).
         """
+        if self._closed:
+            raise RuntimeError("this SumoEnv is closed: call reset() to start SUMO and a new episode")
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         action = np.asarray(action, np.float32).reshape(-1)
         if action.shape != (2,) or not np.all(np.isfinite(action)):
             raise ValueError(f"the action must be 2 finite numbers (v_f m/s, l_f m), got {action!r}")
+        if bool(self._state.terminated) or bool(self._state.truncated):
+            warnings.warn("SumoEnv.step after the episode ended is a no-op; call reset() for a new episode",
+                          stacklevel=2)
+            obs, info = self._last
+            obs = obs.copy()
+            obs[..., 1] = obs[..., 0]  # the ended scene observed again, as the JAX env does
+            info = dict(info, collision=False, success=False, sumo_collision=False, episode_over=True)
+            return obs, 0.0, bool(self._state.terminated), bool(self._state.truncated), info
         dyn, lay = self.params.dynamics, self.layout
         action = jnp.asarray(dynamics.clip_action(jnp.asarray(action), dyn))
         prev, ego = self._state, self._ego
@@ -335,9 +353,11 @@ class SumoEnv:
         r = float(self._reward(ego.v, accel, ego.l, collision))
         self._ego = ego
         obs, state = self._observe(sensed, False)
-        self._state = state.replace(t=jnp.asarray(t, jnp.int32), ego=ego, accel=jnp.asarray(accel, jnp.float32))
+        self._state = state.replace(t=jnp.asarray(t, jnp.int32), ego=ego, accel=jnp.asarray(accel, jnp.float32),
+                                    terminated=jnp.asarray(terminated), truncated=jnp.asarray(truncated))
         info = {"speed": float(ego.v), "accel": accel, "lateral_offset": float(ego.l), "progress": float(ego.s),
                 "collision": collision, "success": success, "terminated": terminated, "truncated": truncated,
-                "difficulty": int(prev.difficulty), "invalid_action": False, "sumo_collision": sumo_collision,
-                "sumo_time": self.traci.simulation.getTime()}
+                "difficulty": int(prev.difficulty), "invalid_action": False, "episode_over": False,
+                "sumo_collision": sumo_collision, "sumo_time": self.traci.simulation.getTime()}
+        self._last = (np.asarray(obs), info)
         return np.asarray(obs), r, terminated, truncated, info

@@ -86,6 +86,29 @@ def export(path, name: str, agent, params, scenario: str, obs_shape, meta: dict 
     return atomic_write(path, serialization.msgpack_serialize(payload))
 
 
+def _header(path, payload) -> dict:
+    """The checked header of a decoded policy file; PolicyFileError naming what is missing."""
+    if not isinstance(payload, dict):
+        raise PolicyFileError(f"{path} is not a jaxocc policy: it holds a {type(payload).__name__}, not a mapping")
+    missing = [k for k in ("header", "table", "params") if k not in payload]
+    if missing:
+        raise PolicyFileError(f"{path} is not a complete jaxocc policy: it has no {', '.join(missing)}")
+    try:
+        header = json.loads(payload["header"])
+    except (TypeError, ValueError) as e:
+        raise PolicyFileError(f"{path}: its header is not JSON ({e})") from e
+    if not isinstance(header, dict):
+        raise PolicyFileError(f"{path}: its header is a {type(header).__name__}, not a mapping")
+    if header.get("format") != FORMAT or header.get("version") != VERSION:
+        raise PolicyFileError(f"{path} is not a {FORMAT} v{VERSION} file (got {header.get('format')!r})")
+    missing = [k for k in ("agent", "scenario", "obs_shape", "config", "meta") if k not in header]
+    if missing:
+        raise PolicyFileError(f"{path}: its header has no {', '.join(missing)}")
+    if not isinstance(payload["table"], dict) or not isinstance(payload["params"], dict):
+        raise PolicyFileError(f"{path}: its action table and params must be mappings")
+    return header
+
+
 def load(path) -> Policy:
     """The policy in file `path`; raises PolicyFileError if it is missing, corrupt or not a policy."""
     path = pathlib.Path(path)
@@ -93,14 +116,16 @@ def load(path) -> Policy:
         raise PolicyFileError(f"no policy file at {path}")
     try:
         payload = serialization.msgpack_restore(path.read_bytes())
-        header = json.loads(payload["header"])
     except Exception as e:  # msgpack raises several types on truncated or foreign bytes
         raise PolicyFileError(f"{path} is not a readable jaxocc policy (truncated or corrupt?): {e}") from e
-    if header.get("format") != FORMAT or header.get("version") != VERSION:
-        raise PolicyFileError(f"{path} is not a {FORMAT} v{VERSION} file (got {header.get('format')!r})")
+    header = _header(path, payload)
     name = header["agent"]
-    agent, template = _agent_and_template(name, header["config"], header["obs_shape"], payload["table"])
-    params = serialization.from_state_dict(template, payload["params"])
+    try:
+        agent, template = _agent_and_template(name, header["config"], header["obs_shape"], payload["table"])
+        params = serialization.from_state_dict(template, payload["params"])
+    except (KeyError, TypeError, ValueError, AttributeError) as e:
+        raise PolicyFileError(f"{path}: its config, action table or params do not fit agent {name!r} "
+                              f"({type(e).__name__}: {e}); re-export the policy") from e
     for want, got in zip(jax.tree.leaves(template), jax.tree.leaves(params)):
         if tuple(want.shape) != tuple(np.shape(got)):
             raise PolicyFileError(f"{path}: params of shape {np.shape(got)} where {name!r} has {want.shape}")

@@ -21,7 +21,7 @@ import jax
 from jaxocc.evaluation import metrics
 from jaxocc.agents import planners
 from jaxocc.agents.policies import policy_for
-from jaxocc.files import atomic_write
+from jaxocc.files import atomic_write, check_writable
 from jaxocc.sim.env import make
 from jaxocc.sim.scenes import SCENES
 from jaxocc.sim import rollout
@@ -47,6 +47,8 @@ def evaluate(policy: str, scenario: str, steps: int = 10_000, seeds: int = 1, nu
     for name, value in (("steps", steps), ("seeds", seeds), ("num_envs", num_envs)):
         if value <= 0:
             raise ValueError(f"{name} must be > 0, got {value}")
+    if out is not None:
+        check_writable(pathlib.Path(out).parent)
     env = make(scenario)
     env_params = env.make_params(difficulty=difficulty)
     act = policy_for(policy, env, env_params)

@@ -12,6 +12,8 @@ vmappable; batch with `jax.vmap`.
 """
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
 from typing import Dict, Tuple
 
@@ -28,12 +30,44 @@ from jaxocc.sim.scenes import N_DIFFICULTIES, SceneLayout, get_layout
 from jaxocc.sim.state import EnvParams, EnvState
 
 
+ACTION_SHAPE = (2,)  # (v_f m/s, l_f m)
+_INVALID_ACTION = ("jaxocc: the action contains NaN or inf. Actions must be finite (v_f m/s, l_f m); "
+                   "check the policy's output.")
+
+
+class InvalidActionError(FloatingPointError):
+    """A non-finite action in checked mode."""
+
+
 def _check_finite_callback(bad):
     if np.any(bad):
-        raise FloatingPointError(
-            "jaxocc: the action contains NaN or inf. Actions must be finite (v_f m/s, l_f m); "
-            "check the policy's output."
-        )
+        raise InvalidActionError(_INVALID_ACTION)
+
+
+class _DropCheckedModeLog(logging.Filter):
+    """JAX logs a traceback for every failing debug callback; the checked mode's own error says it all."""
+
+    def filter(self, record):
+        return not (record.exc_info and isinstance(record.exc_info[1], InvalidActionError))
+
+
+logging.getLogger("jax._src.debugging").addFilter(_DropCheckedModeLog())
+
+
+@contextlib.contextmanager
+def clear_errors():
+    """Re-raise a checked-mode error of compiled code (JAX wraps it in a JaxRuntimeError, its
+    message at the end of a traceback) as InvalidActionError with the message alone:
+
+        with jaxocc.clear_errors():
+            jax.block_until_ready(jax.jit(env.step)(key, state, action, params))
+    """
+    try:
+        yield
+    except jax.errors.JaxRuntimeError as e:
+        if _INVALID_ACTION not in str(e):
+            raise
+        raise InvalidActionError(_INVALID_ACTION) from None
 
 
 class Env(Environment):
@@ -76,6 +110,30 @@ class Env(Environment):
                 f"params are for scene {params.layout.name!r} but this env is {self.layout.name!r}"
             )
         return params.validate()
+
+    # ------------------------------------------------------------------ checked mode
+    def _checking(self, *args) -> bool:
+        """Whether this call is checked mode's eager case (not under a trace): it blocks on the
+        result and re-raises an invalid action as InvalidActionError (`clear_errors`)."""
+        return self.checked and not any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(args))
+
+    def reset(self, key, params=None):
+        if not self._checking(key):
+            return super().reset(key, params)
+        with clear_errors():
+            return jax.block_until_ready(super().reset(key, params))
+
+    def step_env(self, key, state, action, params=None):
+        if not self._checking(state, action):
+            return super().step_env(key, state, action, params)
+        with clear_errors():
+            return jax.block_until_ready(super().step_env(key, state, action, params))
+
+    def step(self, key, state, action, params=None):
+        if not self._checking(state, action):
+            return super().step(key, state, action, params)
+        with clear_errors():
+            return jax.block_until_ready(super().step(key, state, action, params))
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, params: EnvParams) -> spaces.Box:
@@ -132,6 +190,8 @@ class Env(Environment):
             barrier_centre=centre,
             barrier_radius=jnp.asarray(radius, jnp.float32),
             ogm=jnp.zeros((params.grid.size, params.grid.size)),
+            terminated=jnp.zeros((), bool),
+            truncated=jnp.zeros((), bool),
         )
 
     def observe(self, state: EnvState, params: EnvParams, first=False) -> Tuple[jnp.ndarray, EnvState]:
@@ -144,13 +204,19 @@ class Env(Environment):
         """One step (step_seconds) under action (v_f m/s, l_f m) without the observation:
         (state, reward, terminated, info). The state's `ogm` is still the previous step's.
 
-        The action is clipped into the action space. A non-finite action raises in checked mode;
-        otherwise it is replaced by "hold speed and offset" and info["invalid_action"] is set.
-        `key` is unused (the scene is random only at reset).
+        The action (2,) is clipped into the action space; another shape raises ValueError. A
+        non-finite action raises in checked mode; otherwise it is replaced by "hold speed and
+        offset" and info["invalid_action"] is set. A step of an episode that has ended is a no-op:
+        the state stays, the reward is 0, terminated / truncated repeat, info["episode_over"] is
+        set (`step_env` then observes the ended scene again, its previous-OGM frame now the
+        current one). `key` is unused (the scene is random only at reset).
         """
         del key
         dyn, lay = params.dynamics, params.layout
         action = jnp.asarray(action, jnp.float32)
+        if action.shape != ACTION_SHAPE:
+            raise ValueError(f"the action must have shape {ACTION_SHAPE} = (v_f m/s, l_f m) per env, got shape "
+                             f"{action.shape}; batch envs with jax.vmap")
         invalid = ~jnp.all(jnp.isfinite(action))
         if self.checked:
             jax.debug.callback(_check_finite_callback, invalid)
@@ -171,28 +237,33 @@ class Env(Environment):
         (ego, survival), _ = jax.lax.scan(
             body, (state.ego, jnp.ones((), jnp.float32)), jnp.arange(dyn.n_substeps)
         )
-        collided = survival <= 0.0
+        over = state.terminated | state.truncated
+        live = ~over
+        collided = (survival <= 0.0) & live
         accel = (ego.v - state.ego.v) / dyn.step_seconds
-        success = (ego.s >= lay.road.length) & ~collided
-        terminated = collided | success
+        success = (ego.s >= lay.road.length) & ~collided & live
+        terminated = jnp.where(over, state.terminated, collided | success)
         t = state.t + 1
-        truncated = (t >= params.max_steps) & ~terminated
+        truncated = jnp.where(over, state.truncated, (t >= params.max_steps) & ~terminated)
         # The expected reward: 0 on collision, so the hard mode's reward where p is 0 or 1.
-        r = survival * reward.reward(ego.v, accel, ego.l, False, lay.road.speed_limit)
+        r = jnp.where(over, 0.0, survival * reward.reward(ego.v, accel, ego.l, False, lay.road.speed_limit))
+        moved = state.replace(ego=ego, accel=accel, t=t, terminated=terminated, truncated=truncated)
+        new = jax.tree.map(lambda old, now: jnp.where(over, old, now), state, moved)
         info = {
-            "speed": ego.v,
-            "accel": accel,
-            "lateral_offset": ego.l,
-            "progress": ego.s,
+            "speed": new.ego.v,
+            "accel": new.accel,
+            "lateral_offset": new.ego.l,
+            "progress": new.ego.s,
             "collision": collided,
-            "collision_prob": 1.0 - survival,  # 0 or 1 but in the smooth mode
+            "collision_prob": jnp.where(over, 0.0, 1.0 - survival),  # 0 or 1 but in the smooth mode
             "success": success,
             "terminated": terminated,
             "truncated": truncated,
             "difficulty": state.difficulty,
             "invalid_action": invalid,
+            "episode_over": over,
         }
-        return state.replace(ego=ego, accel=accel, t=t), r, terminated, info
+        return new, r, terminated, info
 
 
 def make(scene: str, checked: bool | None = None) -> Env:

@@ -23,6 +23,24 @@ def _concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
+def check_difficulty(d) -> None:
+    """Raise ValueError unless `d` is an integer 1..N_DIFFICULTIES (an int, a numpy or JAX integer
+    scalar, or an integral float); a bool, a string or None is refused. Traced values pass."""
+    if not _concrete(d):
+        return
+    bad = ValueError(f"difficulty must be an int in 1..{N_DIFFICULTIES}, got {d!r}")
+    if d is None or isinstance(d, (bool, np.bool_, str, bytes)):
+        raise bad
+    try:
+        arr = np.asarray(d)
+    except Exception:
+        raise bad from None
+    if arr.shape != () or not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise bad
+    if arr != np.round(arr) or not 1 <= int(arr) <= N_DIFFICULTIES:
+        raise bad
+
+
 @struct.dataclass
 class EnvParams:
     """Everything that configures an episode. Float fields may be traced (no recompile)."""
@@ -42,11 +60,7 @@ class EnvParams:
         """Raise ValueError on a bad concrete value; return self. Traced values are not checked."""
         self.grid.validate()
         self.layout.validate()
-        d = self.difficulty
-        if _concrete(d):
-            d_arr = np.asarray(d)
-            if d_arr.shape != () or d_arr != np.round(d_arr) or not 1 <= int(d_arr) <= N_DIFFICULTIES:
-                raise ValueError(f"difficulty must be an int in 1..{N_DIFFICULTIES}, got {d!r}")
+        check_difficulty(self.difficulty)
         m = self.max_steps
         if _concrete(m) and not int(m) > 0:
             raise ValueError(f"max_steps must be > 0, got {m!r}")
@@ -75,6 +89,9 @@ class EnvState:
     barrier_centre: jnp.ndarray  # (2,)
     barrier_radius: jnp.ndarray  # () m; unused where the layout has no barrier
     ogm: jnp.ndarray  # (size, size) the OGM observed at time t
+    # How the episode ended (both False while it runs). A step of an ended episode is a no-op.
+    terminated: jnp.ndarray  # bool: a collision or the end of the road
+    truncated: jnp.ndarray  # bool: the time limit
 
 
 def ego_box(ego: EgoState, params: EnvParams) -> jnp.ndarray:

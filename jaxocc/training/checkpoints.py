@@ -10,6 +10,7 @@ import numpy as np
 from flax import serialization
 
 from jaxocc.files import atomic_write
+from jaxocc.training import config
 from jaxocc.training.config import RunConfig
 
 CHECKPOINT_FORMAT = "jaxocc-checkpoint"
@@ -32,9 +33,16 @@ def save_checkpoint(path: pathlib.Path, cfg: RunConfig, ts, chunks_done: int) ->
 
 
 def _config_difference(saved: dict, current: dict) -> str:
+    """The settings that differ, each with the value in force on both sides (a default where a
+    side did not override it)."""
+    agent = current.get("agent")
     saved = {**saved, **saved.pop("settings", {})}  # name the setting that differs
     current = {**current, **current.pop("settings", {})}
-    diffs = [f"{k}: checkpoint {saved.get(k)!r}, now {current.get(k)!r}"
+
+    def value(cfg, k):
+        return cfg[k] if k in cfg else config.default_setting(agent, k)
+
+    diffs = [f"{k}: checkpoint {value(saved, k)!r}, now {value(current, k)!r}"
              for k in sorted(set(saved) | set(current)) if saved.get(k) != current.get(k)]
     return "; ".join(diffs)
 
@@ -44,15 +52,25 @@ def load_checkpoint(path: pathlib.Path, run):
     CheckpointError with the reason."""
     try:
         payload = serialization.msgpack_restore(path.read_bytes())
-        saved = json.loads(payload["config"])
-        leaves = payload["leaves"]
     except Exception as e:
         raise CheckpointError(
             f"checkpoint {path} is truncated or corrupt ({type(e).__name__}: {e}); "
             "delete it to start over, or restore a good copy"
         ) from e
-    if payload.get("format") != CHECKPOINT_FORMAT or payload.get("version") != CHECKPOINT_VERSION:
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT \
+            or payload.get("version") != CHECKPOINT_VERSION:
         raise CheckpointError(f"{path} is not a {CHECKPOINT_FORMAT} v{CHECKPOINT_VERSION} file")
+    missing = [k for k in ("config", "leaves", "chunks_done") if k not in payload]
+    if missing:
+        raise CheckpointError(f"checkpoint {path} has no {', '.join(missing)}: delete it to start over")
+    try:
+        saved = json.loads(payload["config"])
+    except (TypeError, ValueError) as e:
+        raise CheckpointError(f"checkpoint {path}: its config is not JSON ({e}); delete it to start over") from e
+    leaves = payload["leaves"]
+    if not isinstance(saved, dict) or not isinstance(leaves, dict) or not isinstance(payload["chunks_done"], int):
+        raise CheckpointError(f"checkpoint {path}: its config, arrays or chunk count are malformed; "
+                              "delete it to start over")
     current = run.cfg.to_json()
     # A resumed run may ask for more steps than the checkpointed one; everything else must match.
     saved_cmp, current_cmp = dict(saved, steps=None), dict(current, steps=None)
@@ -67,7 +85,9 @@ def load_checkpoint(path: pathlib.Path, run):
         raise CheckpointError(f"{path} holds {len(leaves)} arrays where this run has {len(flat)}")
     restored = []
     for i, want in enumerate(flat):
-        got = leaves[str(i)]
+        got = leaves.get(str(i))
+        if not hasattr(got, "shape"):
+            raise CheckpointError(f"{path}: array {i} is missing or not an array; delete it to start over")
         if tuple(got.shape) != tuple(want.shape) or got.dtype != want.dtype:
             raise CheckpointError(f"{path}: array {i} is {got.dtype}{list(got.shape)}, "
                                   f"this run needs {want.dtype}{list(want.shape)}")

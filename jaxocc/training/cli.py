@@ -30,6 +30,10 @@ def main(argv=None):
                         seed=args.seed, chunk=args.chunk, checkpoint_every=args.checkpoint_every,
                         settings=parse_settings(args.set)).validate()
         out = args.out or pathlib.Path("runs") / f"{args.agent}-{args.scenario}"
+        if cfg.steps_trained != cfg.steps:
+            print(f"note: --steps {cfg.steps:,} trains {cfg.steps_trained:,} env steps per seed: a run trains whole "
+                  f"chunks of {cfg.steps_per_chunk:,} env steps (--chunk {cfg.chunk} vector steps of all envs); "
+                  "a smaller --chunk gives a finer count", file=sys.stderr)
         train(cfg, out, resume=args.resume, progress=not args.no_progress,
               command=" ".join(["python -m jaxocc.train"] + (sys.argv[1:] if argv is None else list(argv))))
     except (ValueError, FileExistsError, TrainingError) as e:

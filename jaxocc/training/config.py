@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 from jaxocc import agents
@@ -35,8 +36,31 @@ class RunConfig:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         return self
 
+    @property
+    def steps_per_chunk(self) -> int:
+        """Env steps per seed in one compiled chunk: `chunk` vector steps of num_envs envs."""
+        return self.chunk * dict(self.settings).get("num_envs", DRIVING_LOOP["num_envs"])
+
+    @property
+    def steps_trained(self) -> int:
+        """Env steps per seed the run trains: whole chunks, at least `steps`."""
+        return math.ceil(self.steps / self.steps_per_chunk) * self.steps_per_chunk
+
     def to_json(self) -> dict:
         return dict(dataclasses.asdict(self), settings=dict(self.settings))
+
+
+def default_setting(agent: str, key: str):
+    """The value in force for setting `key` when a run of `agent` does not override it (None for
+    a name that is no setting)."""
+    if key in DRIVING_LOOP:
+        return DRIVING_LOOP[key]
+    if key in LoopConfig.__dataclass_fields__:
+        return LoopConfig.__dataclass_fields__[key].default
+    try:
+        return getattr(agents.config(agent), key, None)
+    except ValueError:
+        return None
 
 
 def parse_settings(items) -> tuple:

@@ -28,7 +28,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from jaxocc import agents
 from jaxocc.agents import policies
-from jaxocc.files import atomic_write
+from jaxocc.files import atomic_write, check_writable
 from jaxocc.sim.env import make
 from jaxocc.training.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
 from jaxocc.training.config import DRIVING_LOOP, RunConfig
@@ -50,8 +50,8 @@ class Run:
         self.agent = agents.make(cfg.agent, self.env, self.env_params, **agent_fields)
         self.loop = Loop(self.env, self.env_params, self.agent, LoopConfig(**{**DRIVING_LOOP, **loop_fields}))
         self.obs_shape = self.env.observation_space(self.env_params).shape
-        self.steps_per_chunk = cfg.chunk * self.loop.cfg.num_envs
-        self.n_chunks = math.ceil(cfg.steps / self.steps_per_chunk)
+        self.steps_per_chunk = cfg.steps_per_chunk
+        self.n_chunks = cfg.steps_trained // cfg.steps_per_chunk
         self.checkpoint_chunks = max(1, cfg.checkpoint_every // self.steps_per_chunk)
         devices = jax.devices()
         self.sharding = None
@@ -155,7 +155,7 @@ def train(cfg: RunConfig, out, resume: bool = False, progress: bool = True, comm
 
     stop_after_chunks stops early after that many chunks of this call, as a kill would (for tests).
     """
-    out = pathlib.Path(out)
+    out = check_writable(out)
     run = Run(cfg)
     ckpt = out / "checkpoint.msgpack"
     metrics_path = out / "metrics.jsonl"
