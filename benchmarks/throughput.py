@@ -254,7 +254,7 @@ def main(argv=None):
         print("reference: 720-beam LIDAR scan alone, B=1024: " + ", ".join(f"{s} {v:,.0f}/s" for s, v in ref.items()))
     if report["env_steps_per_s_with_final_obs_1_device"]:
         fin = report["env_steps_per_s_with_final_obs_1_device"]
-        print("with info['final_obs'] used too, 1 device: "
+        print("with info['final_observation'] used too, 1 device: "
               + ", ".join(f"{s} B={b} {v:,.0f}/s" for s, row in fin.items() for b, v in row.items()))
     report["best_env_steps_per_s"] = best
     print("best: " + ", ".join(f"{s} {v:,.0f} env-steps/s" for s, v in best.items()))

@@ -34,9 +34,9 @@ def rollout(env, params, act: Callable, reset_keys, key, steps: int, record: Cal
     `carry` (obs, state) continues from an earlier rollout instead of resetting from reset_keys.
     """
     record = record or fields()
-    n = reset_keys.shape[0]
     if carry is None:
         carry = jax.vmap(env.reset, in_axes=(0, None))(reset_keys, params)
+    n = carry[0].shape[0]
     step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
 
     def body(carry, k):
