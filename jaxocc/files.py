@@ -1,17 +1,23 @@
 """Whole-file writes that a crash cannot tear."""
 from __future__ import annotations
 
+import errno
 import os
 import pathlib
 
 
 def check_writable(folder) -> pathlib.Path:
-    """Create `folder` if needed and check that a file can be written in it, before any work
-    starts; raises ValueError saying what is wrong otherwise. Returns the folder."""
+    """Check, before any work starts, that `folder` can be made and written to: its nearest
+    existing ancestor is a folder a file can be written in. Leaves nothing behind; raises
+    ValueError saying what is wrong otherwise. Returns the folder."""
     folder = pathlib.Path(folder)
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".jaxocc-write-check-{os.getpid()}"
+        if not existing.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, f"{existing} is not a folder")
+        probe = existing / f".jaxocc-write-check-{os.getpid()}"
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as e:
