@@ -23,6 +23,10 @@
 Writes OUT/ablations.json, OUT/ablation_sensitivity.png and OUT/worst_case_SCENE_POLICY.png (the
 first two parts), OUT/risk_levels.json and OUT/risk_pareto.png (the last), each JSON rewritten
 as its results come in.
+
+The module is about 310 lines because it is the one CLI of the study's three parts (sensitivity,
+worst case, risk levels), each a short function over `jaxocc.evaluation.ablation`, with their
+resume-by-arguments bookkeeping and plots; the risk-level study itself is `benchmarks/risk_levels.py`.
 """
 from __future__ import annotations
 
