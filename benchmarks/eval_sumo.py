@@ -76,6 +76,19 @@ def check_policies(plan: dict, difficulty: int) -> None:
             policy_for(policy, env, params)
 
 
+def agreement(sumo_recs: list, jax_recs: list) -> dict:
+    """How the paired episodes' collisions agree: each simulator's rate with its 95% Wilson
+    interval (%), the paired difference SUMO - JAX with its normal 95% half-width (points), and
+    the % of episodes that end the same way (collision or not)."""
+    a = [bool(r["collision"]) for r in sumo_recs]
+    b = [bool(r["collision"]) for r in jax_recs]
+    diff, half = metrics.mean_ci([100.0 * (x - y) for x, y in zip(a, b)])
+    return {"sumo_collision_pct_ci": metrics.wilson_ci(sum(a), len(a)),
+            "jax_collision_pct_ci": metrics.wilson_ci(sum(b), len(b)),
+            "collision_gap_pts": diff, "collision_gap_ci_half_pts": half,
+            "same_outcome_pct": 100.0 * sum(x == y for x, y in zip(a, b)) / max(len(a), 1)}
+
+
 def cell(sumo, jax_value) -> str:
     fmt = lambda v: "-" if v != v else f"{v:.2f}"  # noqa: E731  (nan -> "-")
     return f"{fmt(sumo)} / {fmt(jax_value)} ({fmt(sumo - jax_value)})"
@@ -156,6 +169,7 @@ def main(argv=None):
                 "policy": chosen[name], "sumo": sumo_m, "jax": jax_m,
                 "gap": {k: sumo_m[k] - jax_m[k] for k, _ in METRICS},
                 "same_outcome_episodes": sum(a["collision"] == b["collision"] for a, b in zip(sumo_recs, jax_recs)),
+                "agreement": agreement(sumo_recs, jax_recs),
                 "sumo_collision_report_agrees": sum(r["collision"] == r["sumo_collision"] for r in sumo_recs),
                 "episodes": len(sumo_recs),
             }
@@ -163,6 +177,9 @@ def main(argv=None):
             print(f"{scene:20s} {name:12s} SUMO coll {sumo_m['collision_pct']:6.2f}% v {sumo_m['v_bar']:5.2f} | "
                   f"JAX coll {jax_m['collision_pct']:6.2f}% v {jax_m['v_bar']:5.2f} | SUMO's own report agrees "
                   f"{s['sumo_collision_report_agrees']}/{s['episodes']}", flush=True)
+            g = s["agreement"]
+            print(f"{'':33s} collisions SUMO - JAX {g['collision_gap_pts']:+.2f} +- {g['collision_gap_ci_half_pts']:.2f} "
+                  f"pts, same outcome in {g['same_outcome_pct']:.1f}% of episodes", flush=True)
     result = {"command": "python -m benchmarks.eval_sumo " + " ".join(sys.argv[1:] if argv is None else argv),
               "episodes_per_agent_scene_seed": args.episodes, "seeds": args.seeds, "seed": args.seed,
               "difficulty": args.difficulty, "workers": args.workers,

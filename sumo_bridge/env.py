@@ -41,11 +41,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxocc.sim import collision, dynamics, reward, road
-from jaxocc.sim.actors import Pedestrians
+from jaxocc.sim import collision, dynamics, geometry, reward, road
+from jaxocc.sim.actors import Pedestrians, Vehicle
 from jaxocc.sim.dynamics import EgoState
 from jaxocc.sim.env import make
 from jaxocc.sim.ogm import GridParams
+from jaxocc.sim.state import ego_box
 from sumo_bridge import network
 from sumo_bridge.binaries import binary, libsumo
 
@@ -92,6 +93,8 @@ class SumoEnv:
         self._initial = jax.jit(lambda key: self.jax_env.initial_state(key, p))
         self._observe = jax.jit(lambda state, first: self.jax_env.observe(state, p, first))
         self._collides = jax.jit(lambda state, ego: collision.collides(state, ego, 0.0, p))
+        self._ego_box = jax.jit(lambda ego: ego_box(ego, p))
+        self._gaps = jax.jit(lambda box, centres: geometry.box_circle_gap(box, centres, p.layout.pedestrians.radius))
         self._substep = jax.jit(lambda ego, a: dynamics.substep(ego, a, dyn))
         self._reward = jax.jit(lambda v, acc, l, c: reward.reward(v, acc, l, c, self.layout.road.speed_limit))
         self._started = False
@@ -99,6 +102,7 @@ class SumoEnv:
         self._state = None
         self._barrier = None
         self._closed = False
+        self._ped_speed, self._held = np.zeros(0, np.float32), set()  # sampled speeds; persons held
         self._last = None  # (obs, info) of the last step, returned again by a step after the end
 
     # ------------------------------------------------------------------ lifecycle
@@ -116,7 +120,7 @@ class SumoEnv:
         return ["-n", self.network.net_file, "-a", self.network.additional_file,
                 "--step-length", f"{self.step_length:g}", "--begin", "0",
                 "--collision.check-junctions", "true", "--collision.action", "warn",
-                "--pedestrian.model", "striping", "--time-to-teleport", "-1",
+                "--pedestrian.model", "striping", "--pedestrian.striping.dawdling", "0", "--time-to-teleport", "-1", "--step-method.ballistic", "true",
                 "--no-step-log", "true", "--no-warnings", "true", "--seed", str(seed),
                 "--error-log", self._error_log]
 
@@ -187,12 +191,15 @@ class SumoEnv:
             if net.occluder_space is not None:
                 t.vehicle.add(OCCLUDER, "ego_route", typeID=OCCLUDER, depart="now", departPos="stop")
                 t.vehicle.setParkingAreaStop(OCCLUDER, OCCLUDER, duration=FOREVER)
-            if lay.stopped_vehicle is not None and bool(scene.box_on[-1]):
-                x, y, yaw = (float(v) for v in scene.boxes[-1, :3])
-                pos = float(road.world_to_frenet(x, y, yaw, lay)[0]) + network.LEAD_IN + 0.5 * lay.stopped_vehicle.length
+            if lay.stopped_vehicle is not None and bool(scene.vehicle.present):
+                # The jam: it stands until its jam clears (SUMO time of the episode's t = 0 plus
+                # clear_time, a whole number of steps: SUMO ends the stop at the first step at or
+                # after `until`), then drives off along the route (its vType's accel and maxSpeed).
+                pos = float(scene.vehicle.s0) + network.LEAD_IN + 0.5 * lay.stopped_vehicle.length
                 t.vehicle.add(STOPPED, "ego_route", typeID=STOPPED, depart="now", departPos="stop",
                               departSpeed="0", departLane=str(net.ego_lane))
-                t.vehicle.setStop(STOPPED, net.ego_edges[0], pos=pos, laneIndex=net.ego_lane, duration=FOREVER)
+                t.vehicle.setStop(STOPPED, net.ego_edges[0], pos=pos, laneIndex=net.ego_lane,
+                                  duration=0.0, until=(WARMUP_STEPS - 0.5) * self.step_length + float(scene.vehicle.clear_time))
             t.vehicle.add(EGO, "ego_route", typeID=EGO, depart="now",
                           departPos=f"{network.LEAD_IN + 0.5 * lay.ego.length:.3f}", departSpeed="0",
                           departLane=str(net.ego_lane))
@@ -222,6 +229,7 @@ class SumoEnv:
         t = self.traci
         wp = np.asarray(scene.peds.waypoints)
         t0, speed = np.asarray(scene.peds.t0), np.asarray(scene.peds.speed)
+        self._ped_speed, self._held = speed, set()
         exit_pos = max(0.1, fw["target_y"] - fw["exit_start_y"])
         for i in range(wp.shape[0]):
             pid = f"ped{i}"
@@ -240,6 +248,30 @@ class SumoEnv:
             ring = ring[:-1]
         centre = ring.mean(axis=0)
         return centre.astype(np.float32), np.float32(np.linalg.norm(ring - centre, axis=1).mean())
+
+    def _give_way(self, ego: EgoState) -> None:
+        """The JAX pedestrians' rule (`jaxocc.sim.actors.walk`) in SUMO: hold a person (speed 0)
+        whose next 0.1 s would bring it closer than wait_margin to the ego; release it (its own
+        speed) otherwise. (On the crossing SUMO's striping model does the same by itself; this
+        holds them on the sidewalk and walking area too.)"""
+        rule, t = self.layout.pedestrians, self.traci
+        if rule is None:
+            return
+        ids = t.person.getIDList()
+        if not ids:
+            return
+        now = np.array([t.person.getPosition(pid) for pid in ids], np.float32)
+        angle = np.radians([90.0 - t.person.getAngle(pid) for pid in ids])
+        speed = np.array([self._ped_speed[int(pid[3:])] for pid in ids], np.float32)
+        step = np.stack([np.cos(angle), np.sin(angle)], axis=1) * (speed * self.step_length)[:, None]
+        box = self._ego_box(ego)
+        gaps = np.asarray(self._gaps(box, jnp.asarray(np.concatenate([now, now + step]))))
+        gap_now, gap_next = gaps[:len(ids)], gaps[len(ids):]
+        waits = (gap_next < rule.wait_margin) & (gap_next < gap_now)
+        for pid, hold, v in zip(ids, waits, speed):
+            if hold != (pid in self._held):
+                t.person.setSpeed(pid, 0.0 if hold else float(v))
+                (self._held.add if hold else self._held.discard)(pid)
 
     def move_ego(self, ego: EgoState) -> None:
         """Place SUMO's ego at jaxocc pose `ego` (takes effect at the next SUMO step)."""
@@ -267,7 +299,8 @@ class SumoEnv:
         lay = self.layout
         if lay.road.curved:  # road.world_to_frenet, in plain floats
             radius = lay.road.curve_radius
-            s = radius * math.atan2(x, radius - y)
+            angle = math.atan2(x, radius - y)
+            s = radius * (angle + 2 * math.pi if angle < -0.5 else angle)
             l, heading = radius - math.hypot(x, y - radius), yaw - s / radius
         else:
             s, l, heading = x, y, yaw
@@ -285,19 +318,22 @@ class SumoEnv:
             centres[i], present[i] = t.person.getPosition(pid), True
         wp = np.repeat(centres[:, None], 3, axis=1)
         peds = Pedestrians(waypoints=wp, t0=np.where(present, 0.0, FOREVER).astype(np.float32),
-                           speed=np.zeros((n,), np.float32))
+                           speed=np.zeros((n,), np.float32), walked=np.zeros((n,), np.float32))
         boxes, box_on = np.array(state.boxes, np.float32), np.array(state.box_on, bool)
         k = 0
         if lay.occluder is not None:
             boxes[k], box_on[k] = self._vehicle_box(OCCLUDER), True
             k += 1
-        if lay.stopped_vehicle is not None:
+        vehicle = state.vehicle
+        if lay.stopped_vehicle is not None:  # where SUMO has the jam car now, standing there
             on = STOPPED in t.vehicle.getIDList()
+            s0 = vehicle.s0
             if on:
-                boxes[k] = self._vehicle_box(STOPPED)
-            box_on[k] = on
+                x, y, yaw = (float(v) for v in self._vehicle_box(STOPPED)[:3])
+                s0 = np.float32(road.world_to_frenet(x, y, yaw, lay)[0])
+            vehicle = Vehicle(s0=s0, clear_time=np.float32(FOREVER), present=np.asarray(on))
         out = state.replace(ego=self.sensed_ego(state.ego.v), peds=peds, boxes=boxes, box_on=box_on,
-                            t=np.zeros((), np.int32))
+                            vehicle=vehicle, t=np.zeros((), np.int32))
         if self._barrier is not None:
             out = out.replace(barrier_centre=self._barrier[0], barrier_radius=self._barrier[1])
         return out
@@ -337,6 +373,7 @@ class SumoEnv:
             for _ in range(dyn.n_substeps):
                 ego = self._substep(ego, action)
                 self.move_ego(ego)
+                self._give_way(ego)
                 self.traci.simulationStep()
                 sensed = self._sensed(prev.replace(ego=ego))
                 sumo_collision |= self._sumo_collision()
@@ -346,10 +383,11 @@ class SumoEnv:
         except Exception as e:
             raise SumoError(f"SUMO failed mid-episode: {e}.{self._sumo_said()}") from e
         accel = (float(ego.v) - float(prev.ego.v)) / dyn.step_seconds
+        # As in the JAX env: only a collision is terminal; the road's end is a truncation.
         success = float(ego.s) >= lay.road.length and not collision
-        terminated = collision or success
+        terminated = collision
         t = int(prev.t) + 1
-        truncated = t >= int(self.params.max_steps) and not terminated
+        truncated = (t >= int(self.params.max_steps) or success) and not terminated
         r = float(self._reward(ego.v, accel, ego.l, collision))
         self._ego = ego
         obs, state = self._observe(sensed, False)

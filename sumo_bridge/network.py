@@ -37,7 +37,7 @@ from jaxocc.sim.scenes import N_DIFFICULTIES, SceneLayout
 from sumo_bridge.binaries import binary
 
 LEAD_IN = 30.0  # m of road before the ego's start
-RUN_OUT = 30.0  # m of road after road_length
+RUN_OUT = actors.RUN_OUT  # m of road after road_length (the jam car leaves at its end, as in JAX)
 BARRIER_VERTICES = 256
 ARC_STEP = 1.0  # m between the points of the curved edge's shape
 EGO_EDGES_STRAIGHT = ("WC", "CE")
@@ -97,16 +97,16 @@ def _straight(lay: SceneLayout, difficulty: int):
         nodes.append(("C", cs, yb))
         pairs = [("W", "C"), ("C", "E")]
         connections.append(f'<crossing node="C" edges="WC CW" priority="true" width="{lay.crosswalk.width:g}"/>')
-        # The spawn band behind the occluder (actors.sample_pedestrians): l = back - depth.
-        gap = float(actors.per_difficulty(lay.occluder.gap, difficulty))
-        back = lay.road.right_edge - gap - lay.occluder.width
+        # The footway behind the occluder, the JAX pedestrians' (actors.sample_pedestrians), as
+        # wide as the spawn band.
+        centre_y = float(actors.footway_centre(lay, difficulty))
         d_lo, d_hi = lay.pedestrians.spawn_depth_range
-        centre_y = back - 0.5 * (d_lo + d_hi)
         width = (d_hi - d_lo) + 2 * lay.pedestrians.radius
         start_x = lay.occluder.end_s - lay.occluder.length - 5.0
         exit_y = lay.road.left_edge + side + lay.pedestrians.far_margin + 10.0
         nodes += [("P", start_x, centre_y), ("N", cs, exit_y)]
-        shape = [(start_x, centre_y), (cs - 1.5, centre_y), (cs, centre_y + 1.5), (cs, yb)]
+        c = actors.FOOTWAY_CORNER  # the JAX pedestrians turn where the footway does
+        shape = [(start_x, centre_y), (cs - c, centre_y), (cs, centre_y + c), (cs, yb)]
         extra_edges += [
             f'<edge id="PC" from="P" to="C" numLanes="1" speed="3" allow="pedestrian" '
             f'width="{width:g}" spreadType="center" shape="{_fmt(shape)}"/>',
@@ -150,13 +150,16 @@ def _additional(lay: SceneLayout, difficulty: int, occluder_space, ego_edge: str
         f'<vType id="ego" vClass="passenger" length="{lay.ego.length:g}" width="{lay.ego.width:g}" minGap="0"/>',
     ]
     if lay.stopped_vehicle is not None:
-        parts.append(f'<vType id="stopped" vClass="passenger" length="{lay.stopped_vehicle.length:g}" '
-                     f'width="{lay.stopped_vehicle.width:g}" minGap="0"/>')
+        sv = lay.stopped_vehicle  # it drives off as the JAX jam car does: accel up to cruise_speed
+        parts.append(f'<vType id="stopped" vClass="passenger" length="{sv.length:g}" width="{sv.width:g}" '
+                     f'minGap="0" accel="{sv.accel:g}" decel="4.5" sigma="0" maxSpeed="{sv.cruise_speed:g}" '
+                     'speedFactor="1" speedDev="0"/>')
     if lay.occluder is not None:
         parts.append(f'<vType id="occluder" vClass="delivery" length="{lay.occluder.length:g}" '
                      f'width="{lay.occluder.width:g}" minGap="0"/>')
     if lay.pedestrians is not None:
-        # Persons walk at the sampled speed (no deviation) and cross whatever comes (see the README).
+        # Persons walk at the sampled speed (no deviation) and cross whatever comes; they give way
+        # to a standing ego through TraCI (SumoEnv._give_way), as the JAX pedestrians do.
         parts.append(f'<vType id="walker" vClass="pedestrian" length="{2 * lay.pedestrians.radius:g}" '
                      f'width="{2 * lay.pedestrians.radius:g}" speedDev="0" impatience="1" jmIgnoreFoeProb="1" '
                      'jmIgnoreFoeSpeed="100"/>')

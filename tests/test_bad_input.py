@@ -196,7 +196,7 @@ def test_a_bad_difficulty_is_a_value_error(difficulty):
 def test_a_step_after_the_end_is_a_no_op(crossing_state):
     env, params, state = crossing_state
     # Drive into a pedestrian standing in the lane: a collision ends the episode.
-    peds = state.peds.replace(waypoints=jnp.tile(jnp.array([[8.0, 0.0]]), (4, 3, 1)), t0=jnp.zeros(4))
+    peds = state.peds.replace(waypoints=jnp.tile(jnp.array([[8.0, 0.0]]), (4, state.peds.waypoints.shape[1], 1)), t0=jnp.zeros(4))
     state = state.replace(peds=peds)
     obs, ended, r, terminated, info = env.step_env(None, state, jnp.array([10.0, 0.0]), params)
     assert bool(terminated) and bool(info["collision"]) and not bool(info["episode_over"])

@@ -1,6 +1,5 @@
 import jax
 import jax.numpy as jnp
-import numpy as np
 from conftest import box
 
 from jaxocc.sim import actors, geometry
@@ -12,7 +11,8 @@ def _standing_pedestrian(state, x, y):
     pts = jnp.tile(jnp.array([[x, y]], jnp.float32), (3, 1))
     far = jnp.full((3, 2), 1e4, jnp.float32)
     waypoints = jnp.stack([pts] + [far] * (n - 1))
-    return state.replace(peds=actors.Pedestrians(waypoints=waypoints, t0=jnp.zeros(n), speed=jnp.ones(n)))
+    return state.replace(peds=actors.Pedestrians(waypoints=waypoints, t0=jnp.zeros(n), speed=jnp.ones(n),
+                                                 walked=jnp.zeros(n)))
 
 
 def _at(state, s, v):
@@ -49,13 +49,12 @@ def test_no_collision_with_a_pedestrian_beside_the_lane(crossing):
 def test_stopped_vehicle_and_barrier_collisions(curved):
     params = curved.make_params(difficulty=5)
     _, state = curved.reset(jax.random.PRNGKey(0), params)
-    vehicle = state.boxes[0]
-    s_vehicle = float(np.arctan2(vehicle[0], params.layout.road.curve_radius - vehicle[1]) * params.layout.road.curve_radius)
-    state = state.replace(box_on=jnp.array([True]))
+    s_vehicle = float(state.vehicle.s0)
+    state = state.replace(vehicle=state.vehicle.replace(present=jnp.array(True), clear_time=jnp.float32(1e3)))
     state = _at(state, s_vehicle - 12.0, 12.0)
     _, _, _, _, info = curved.step_env(None, state, jnp.array([12.0, 0.0]), params)
     assert bool(info["collision"])
-    state = state.replace(box_on=jnp.array([False]))
+    state = state.replace(vehicle=state.vehicle.replace(present=jnp.array(False)))
     _, _, _, _, info = curved.step_env(None, state, jnp.array([12.0, 0.0]), params)
     assert not bool(info["collision"])
     # At d5 the barrier's rim is at l = 1.75 + 0.5 = 2.25 m: the ego's left side (l + 0.9) touches

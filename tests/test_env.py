@@ -76,7 +76,7 @@ def test_difficulty_changes_without_recompiling(crossing):
     assert boxes[0][1] < boxes[2][1]  # the occluder moves towards the road
 
 
-def test_time_limit_truncates_and_road_end_terminates(curved):
+def test_time_limit_and_road_end_truncate_only_a_collision_terminates(curved):
     params = curved.make_params(difficulty=1, max_steps=6)
     _, state = curved.reset(jax.random.PRNGKey(0), params)
     for t in range(6):
@@ -84,15 +84,17 @@ def test_time_limit_truncates_and_road_end_terminates(curved):
         assert not bool(terminated) and bool(info["truncated"]) == (t == 5)
         assert bool(curved.is_truncated(state, params)) == (t == 5)
     assert bool(info["truncated"]) and not bool(info["terminated"]) and not bool(info["collision"])
-    # No stopped vehicle: driving on reaches the end of the road, a terminal success.
-    params = curved.make_params(difficulty=1)
+    # No stopped vehicle: driving on reaches the end of the road, a success and a truncation (the
+    # drive goes on beyond the scene; a learner bootstraps there).
+    params = curved.make_params(difficulty=1, max_steps=100)
     _, state = curved.reset(jax.random.PRNGKey(0), params)
-    state = state.replace(box_on=jnp.array([False]))
-    for _ in range(30):
-        _, state, _, done, info = curved.step_env(None, state, jnp.array([15.0, 0.0]), params)
-        if done:
+    state = state.replace(vehicle=state.vehicle.replace(present=jnp.array(False)))
+    for _ in range(100):
+        _, state, _, terminated, info = curved.step_env(None, state, jnp.array([15.0, 0.0]), params)
+        assert not bool(terminated)
+        if info["truncated"]:
             break
-    assert bool(info["terminated"]) and bool(info["success"]) and not bool(info["truncated"])
+    assert bool(info["success"]) and bool(info["truncated"]) and not bool(info["terminated"])
     assert float(info["progress"]) >= params.layout.road.length
 
 
@@ -165,11 +167,12 @@ def test_step_auto_resets_with_final_observation_and_keeps_flags_apart(curved):
     for t in range(3):
         plain = curved.step_env(key, state, jnp.array([0.0, 0.0]), params)
         obs, state, r, terminated, truncated, info = step(key, state, jnp.array([0.0, 0.0]), params)
-        np.testing.assert_array_equal(np.asarray(info["final_observation"]), np.asarray(plain[0]))
+        # jit and eager code may round the speed differently in the last bit.
+        np.testing.assert_allclose(np.asarray(info["final_observation"]), np.asarray(plain[0]), atol=1e-5)
     assert bool(truncated) and not bool(terminated)
     assert bool(info["truncated"]) and not bool(info["terminated"])
     assert int(state.t) == 0  # a new episode
     fresh_obs, fresh = curved.reset(jax.random.fold_in(key, 1), params)
-    np.testing.assert_array_equal(np.asarray(obs), np.asarray(fresh_obs))
-    assert float(state.ego.v) == float(fresh.ego.v)
+    np.testing.assert_allclose(np.asarray(obs), np.asarray(fresh_obs), atol=1e-5)
+    assert float(state.ego.v) == pytest.approx(float(fresh.ego.v), abs=1e-5)
     assert not np.array_equal(np.asarray(obs), np.asarray(info["final_observation"]))

@@ -10,12 +10,12 @@ import jaxocc
 from jaxocc import agents
 from jaxocc.agents import planners
 from jaxocc.evaluation import ablation
-from jaxocc.sim import collision, geometry, observation, smooth
+from jaxocc.sim import collision, geometry, observation
 
 STEPS = 14
 ACTIONS = jnp.tile(jnp.array([9.0, 0.0]), (STEPS, 1))
 # Keys whose default scene has a pedestrian or the barrier close enough for non-zero gradients.
-KEYS = {"pedestrian_crossing": 5, "curved_road": 0}
+KEYS = {"pedestrian_crossing": 3, "curved_road": 0}
 # m. On the curve the barrier is 1.35 m from the ego's side: at 0.1 m its collision probability
 # per sub-step (~1e-6) changes below float32's resolution of the survival, so FD would read 0.
 TEMPERATURES = {"pedestrian_crossing": 0.1, "curved_road": 0.3}
@@ -146,7 +146,7 @@ def test_gradients_are_finite_at_degenerate_points():
 
     def total(centres, v):
         ego = state.ego.replace(v=v, s=jnp.float32(0.0), l=jnp.float32(0.0))
-        peds = state.peds.replace(waypoints=jnp.repeat(centres[:, None], 3, axis=1), t0=jnp.zeros(4))
+        peds = state.peds.replace(waypoints=jnp.repeat(centres[:, None], state.peds.waypoints.shape[1], axis=1), t0=jnp.zeros(4))
         s = state.replace(ego=ego, peds=peds)
         return observation.perceive(s, params).sum() + collision.collision_probability(s, ego, 0.0, params)
 
@@ -156,7 +156,7 @@ def test_gradients_are_finite_at_degenerate_points():
     assert np.all(np.isfinite(g_c)) and np.isfinite(g_v)
     box = jnp.array([0.0, 0.0, 0.0, 2.25, 0.9])
     for point in ([0.0, 0.0], [2.25, 0.9], [2.25, 0.0]):
-        g = jax.grad(lambda c: smooth.box_circle_gap(box, c, 0.3))(jnp.array(point))
+        g = jax.grad(lambda c: geometry.box_circle_gap(box, c, 0.3))(jnp.array(point))
         assert np.all(np.isfinite(g))
     obs_grad = jax.grad(lambda v: env.step_env(None, state.replace(ego=state.ego.replace(v=v)), jnp.array([0.0, 0.0]),
                                             params)[2])(jnp.float32(0.0))
@@ -183,11 +183,11 @@ def test_signed_gaps_agree_with_independent_overlap_tests():
         a = jnp.asarray([*rng.uniform(-3, 3, 2), rng.uniform(-3, 3), *rng.uniform(0.3, 2.5, 2)], jnp.float32)
         b = jnp.asarray([*rng.uniform(-3, 3, 2), rng.uniform(-3, 3), *rng.uniform(0.3, 2.5, 2)], jnp.float32)
         c, r = jnp.asarray(rng.uniform(-4, 4, 2), jnp.float32), jnp.float32(rng.uniform(0.1, 1.0))
-        gap_bb, gap_bc = float(geometry.box_box_separation(a, b)), float(smooth.box_circle_gap(a, c, r))
+        gap_bb, gap_bc = float(geometry.box_box_separation(a, b)), float(geometry.box_circle_gap(a, c, r))
         if abs(gap_bb) > 0.05:
             pa, pb = geometry.box_outline(a, 400), geometry.box_outline(b, 400)
-            touching = (bool(jnp.any(smooth.box_point_distance(b, pa[:, 0], pa[:, 1]) <= 0))
-                        or bool(jnp.any(smooth.box_point_distance(a, pb[:, 0], pb[:, 1]) <= 0)))
+            touching = (bool(jnp.any(geometry.box_point_distance(b, pa[:, 0], pa[:, 1]) <= 0))
+                        or bool(jnp.any(geometry.box_point_distance(a, pb[:, 0], pb[:, 1]) <= 0)))
             assert (gap_bb <= 0) == touching
             assert (gap_bb <= 0) == bool(geometry.box_box_overlap(a, b))
             checked += 1

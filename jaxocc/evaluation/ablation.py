@@ -34,7 +34,7 @@ PARAMETERS = {
     "ped_spawn_time": (("pedestrian_crossing",), (0.0, 8.0)),  # s, centre of the range (width 8)
     "ped_spawn_depth": (("pedestrian_crossing",), (1.25, 3.0)),  # m behind the occluder, centre (width 2.5)
     "barrier_gap": (("curved_road",), (0.5, 6.0)),  # m, inner road edge to the barrier
-    "curve_radius": (("curved_road",), (40.0, 120.0)),  # m, of the ego lane's centre line
+    "curve_radius": (("curved_road",), (50.0, 120.0)),  # m, of the ego lane's centre line (the road and its SUMO lead-in, run-out within one turn)
 }
 
 

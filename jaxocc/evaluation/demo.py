@@ -24,7 +24,7 @@ import numpy as np
 
 import jaxocc
 from jaxocc.evaluation import metrics, table
-from jaxocc.sim import rollout
+from jaxocc.sim import actors, rollout
 from jaxocc.sim.render import render
 from jaxocc.sim.state import ego_box
 
@@ -50,8 +50,9 @@ def _frame_seed(env, params, steps: int) -> int:
         state, _ = _show_frame(env, params, seed, steps)
         lay = params.layout
         if lay.stopped_vehicle is not None:
-            ahead = np.hypot(*np.asarray(state.boxes[-1, :2] - ego_box(state.ego, params)[:2]))
-            if bool(state.box_on[-1]) and 10.0 < ahead < 40.0:
+            car = actors.vehicle_box(state.vehicle, float(state.t) * params.dynamics.step_seconds, lay)
+            ahead = np.hypot(*np.asarray(car[:2] - ego_box(state.ego, params)[:2]))
+            if bool(state.vehicle.present) and 10.0 < ahead < 40.0:
                 return seed
         elif lay.pedestrians is not None and np.asarray(state.peds.t0 <= steps).sum() >= 2:
             return seed

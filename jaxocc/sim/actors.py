@@ -1,10 +1,22 @@
-"""Actors and obstacles of a scene: pedestrians, the parked occluder, the barrier, the stopped car.
+"""Actors and obstacles of a scene: pedestrians, the parked occluder, the barrier, the jam car.
 
 Everything is placed from the `SceneLayout` and the difficulty (1..5, a traced int).
 
-Pedestrians appear at a random time t0 at a random point on the sidewalk behind the occluder,
-walk along it to a random point of the crosswalk, then cross the whole road at constant speed and
-keep going `ped_far_margin` past the far edge, where they stop. Their path is two straight legs.
+Pedestrians walk the path SUMO's persons walk in our network (`sumo_bridge.network`): they appear
+at a random time t0 at a random point of the footway behind the occluder, walk along it to its
+corner `FOOTWAY_CORNER` m before the crosswalk, cut across the sidewalk to the crosswalk's entry
+at the road's edge, cross the whole road on one stripe and keep going `far_margin` past the far
+edge, where they stop. Where SUMO's striping model puts a lone person (the footway's stripe, the
+crossing's stripe) was measured in SUMO (`tests/test_sumo_scene_rules.py` checks it). The path
+is a polyline; the state holds how far along it each has walked. They give way to a vehicle that
+is in their way, standing or moving, as SUMO's persons do: a step that would bring a pedestrian
+closer than `wait_margin` to the vehicle's footprint is not taken, so it waits where it is until
+the vehicle has gone (`walk`). A vehicle that is not yet there they walk in front of: the driver
+behind the van does not see them, and they do not look.
+
+The curve's jam car stands in the ego lane until its jam clears at `clear_time`, then drives off
+along the lane at `accel` up to `cruise_speed`: its position is a closed form of time
+(`vehicle_s`), like a pedestrian's when nobody stands in its way.
 """
 from __future__ import annotations
 
@@ -16,13 +28,31 @@ from jaxocc.sim import geometry, road
 from jaxocc.sim.scenes import SceneLayout
 
 
+RUN_OUT = 30.0  # m past the road's end: where the driven-off jam car leaves the scene (and SUMO's run-out ends)
+FOOTWAY_CORNER = 1.5  # m before the crosswalk's centre line where the footway turns toward it
+FOOTWAY_STRIPE = -0.69  # m from the footway's centre line (l) of the stripe SUMO walks a lone person on
+CROSSING_STRIPE = 1.04  # m past the crosswalk's centre line (s) of the stripe a lone person crosses on
+
+
 @struct.dataclass
 class Pedestrians:
-    """n pedestrians: waypoints (n, 3, 2) world m, appearance time t0 (n,) s, speed (n,) m/s."""
+    """n pedestrians: waypoints (n, K, 2) world m (a polyline), appearance time t0 (n,) s, speed
+    (n,) m/s, and the distance walked along the path so far (n,) m."""
 
     waypoints: jnp.ndarray
     t0: jnp.ndarray
     speed: jnp.ndarray
+    walked: jnp.ndarray
+
+
+@struct.dataclass
+class Vehicle:
+    """The jam car: its centre's s (m) while it stands, when its jam clears (s), whether it is
+    there this episode (bool)."""
+
+    s0: jnp.ndarray
+    clear_time: jnp.ndarray
+    present: jnp.ndarray
 
 
 def per_difficulty(values, difficulty):
@@ -52,48 +82,114 @@ def barrier_circle(layout: SceneLayout, difficulty):
     return road.curvature_centre(layout), radius
 
 
-def sample_pedestrians(key, layout: SceneLayout, difficulty) -> Pedestrians:
-    """Random pedestrians for one episode (leading size layout.pedestrians.count; 0 where the
-    scene has none)."""
-    if layout.pedestrians is None:
-        return Pedestrians(waypoints=jnp.zeros((0, 3, 2)), t0=jnp.zeros((0,)), speed=jnp.zeros((0,)))
-    n = layout.pedestrians.count
-    k_x, k_depth, k_cross, k_t0, k_speed = jax.random.split(key, 5)
+def footway_centre(layout: SceneLayout, difficulty):
+    """l (m) of the footway's centre line behind the occluder: the middle of the spawn band."""
     gap = per_difficulty(layout.occluder.gap, difficulty)
     back = layout.road.right_edge - gap - layout.occluder.width  # l of the occluder's far side
-    start_s = _uniform(k_x, (n,), (layout.occluder.end_s - layout.occluder.length, layout.crosswalk.s))
-    start_l = back - _uniform(k_depth, (n,), layout.pedestrians.spawn_depth_range)
-    half_walk = 0.5 * layout.crosswalk.width - layout.pedestrians.radius
-    cross_s = layout.crosswalk.s + _uniform(k_cross, (n,), (-half_walk, half_walk))
-    end_l = layout.road.left_edge + layout.pedestrians.far_margin + jnp.zeros((n,))
-    s = jnp.stack([start_s, cross_s, cross_s], axis=1)
-    l = jnp.stack([start_l, start_l, end_l], axis=1)
+    d_lo, d_hi = layout.pedestrians.spawn_depth_range
+    return back - 0.5 * (d_lo + d_hi)
+
+
+def sample_pedestrians(key, layout: SceneLayout, difficulty) -> Pedestrians:
+    """Random pedestrians for one episode (leading size layout.pedestrians.count; 0 where the
+    scene has none): waypoints (n, 4, 2), the footway start, its corner, the crossing's entry and
+    the far end."""
+    if layout.pedestrians is None:
+        return Pedestrians(waypoints=jnp.zeros((0, 4, 2)), t0=jnp.zeros((0,)), speed=jnp.zeros((0,)),
+                           walked=jnp.zeros((0,)))
+    n = layout.pedestrians.count
+    k_x, k_t0, k_speed = jax.random.split(key, 3)
+    corner = layout.crosswalk.s - FOOTWAY_CORNER
+    start_s = _uniform(k_x, (n,), (layout.occluder.end_s - layout.occluder.length, corner))
+    footway_l = footway_centre(layout, difficulty) + FOOTWAY_STRIPE
+    cross_s = layout.crosswalk.s + CROSSING_STRIPE
+    ones = jnp.ones((n,))
+    s = jnp.stack([start_s, corner * ones, cross_s * ones, cross_s * ones], axis=1)
+    l = jnp.stack([footway_l * ones, footway_l * ones, layout.road.right_edge * ones,
+                   (layout.road.left_edge + layout.pedestrians.far_margin) * ones], axis=1)
     x, y, _ = road.frenet_to_world(s, l, layout)
     return Pedestrians(
         waypoints=jnp.stack([x, y], axis=-1),
         t0=_uniform(k_t0, (n,), layout.pedestrians.spawn_time_range),
         speed=_uniform(k_speed, (n,), layout.pedestrians.speed_range),
+        walked=jnp.zeros((n,)),
     )
 
 
-def pedestrian_positions(peds: Pedestrians, t):
-    """Centres (n, 2) and presence (n,) bool of the pedestrians at time t (s)."""
-    p0, p1, p2 = peds.waypoints[:, 0], peds.waypoints[:, 1], peds.waypoints[:, 2]
+def _legs(peds: Pedestrians):
+    """Each path's legs (n, K-1, 2), their lengths (n, K-1) and the distance walked where each
+    leg starts (n, K-1)."""
+    legs = peds.waypoints[:, 1:] - peds.waypoints[:, :-1]
     # safe_norm: a pedestrian whose legs have zero length (it stands still) keeps finite gradients.
-    len1 = geometry.safe_norm(*(p1 - p0).T)
-    len2 = geometry.safe_norm(*(p2 - p1).T)
-    u = jnp.clip(peds.speed * (t - peds.t0), 0.0, len1 + len2)
-    f1 = jnp.clip(u / jnp.maximum(len1, 1e-6), 0.0, 1.0)
-    f2 = jnp.clip((u - len1) / jnp.maximum(len2, 1e-6), 0.0, 1.0)
-    pos = p0 + (p1 - p0) * f1[:, None] + (p2 - p1) * f2[:, None]
-    return pos, t >= peds.t0
+    lengths = geometry.safe_norm(legs[..., 0], legs[..., 1])
+    return legs, lengths, jnp.cumsum(lengths, axis=1) - lengths
 
 
-def sample_stopped_vehicle(key, layout: SceneLayout):
-    """Box (5,) of the stopped car in the ego lane, and whether it is there this episode."""
+def path_length(peds: Pedestrians):
+    """Length (n,) m of each pedestrian's whole path."""
+    return _legs(peds)[1].sum(axis=1)
+
+
+def position_along(peds: Pedestrians, walked):
+    """Centres (n, 2) after walking `walked` (n,) m along each path."""
+    legs, lengths, starts = _legs(peds)
+    f = jnp.clip((walked[:, None] - starts) / jnp.maximum(lengths, 1e-6), 0.0, 1.0)
+    return peds.waypoints[:, 0] + jnp.sum(legs * f[..., None], axis=1)
+
+
+def pedestrian_positions(peds: Pedestrians, t):
+    """Centres (n, 2) and presence (n,) bool of the pedestrians at time t (s), as walked so far."""
+    return position_along(peds, peds.walked), t >= peds.t0
+
+
+def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout) -> Pedestrians:
+    """The pedestrians after walking from time t_from to t_to (s; a sub-step), each at its speed
+    from its t0 on, giving way to the vehicle of footprint `vehicle_box` (5,) as SUMO's persons do
+    to a vehicle on the crossing: a step that would bring a pedestrian closer than wait_margin to
+    it is not taken (it waits there until the vehicle has moved away). A vehicle that arrives while
+    a pedestrian is in its path hits it."""
+    if layout.pedestrians is None:
+        return peds
+    rule = layout.pedestrians
+    active = jnp.clip(t_to - jnp.maximum(t_from, peds.t0), 0.0, t_to - t_from)
+    step = jnp.minimum(peds.walked + peds.speed * active, path_length(peds))
+    gap_now = geometry.box_circle_gap(vehicle_box, position_along(peds, peds.walked), rule.radius)
+    gap_next = geometry.box_circle_gap(vehicle_box, position_along(peds, step), rule.radius)
+    waits = (gap_next < rule.wait_margin) & (gap_next < gap_now)
+    return peds.replace(walked=jnp.where(waits, peds.walked, step))
+
+
+def sample_vehicle(key, layout: SceneLayout, substep) -> Vehicle:
+    """The jam car of one episode: whether it is there, where it stands, when its jam clears
+    (rounded up to the simulation's sub-step `substep` s, the grid on which SUMO ends a stop)."""
+    sv = layout.stopped_vehicle
     k_on, k_s = jax.random.split(key)
-    present = jax.random.uniform(k_on) < layout.stopped_vehicle.prob
-    s = _uniform(k_s, (), layout.stopped_vehicle.s_range)
+    clear = _uniform(jax.random.fold_in(key, 2), (), sv.clear_time_range)
+    return Vehicle(s0=_uniform(k_s, (), sv.s_range),
+                   clear_time=jnp.ceil(clear / substep - 1e-4) * substep,
+                   present=jax.random.uniform(k_on) < sv.prob)
+
+
+def vehicle_s(veh: Vehicle, t, layout: SceneLayout):
+    """(s (m), speed (m/s)) of the jam car's centre at time t (s): at s0 until its jam clears,
+    then accelerating at `accel` to `cruise_speed` along the lane."""
+    sv = layout.stopped_vehicle
+    tau = jnp.maximum(t - veh.clear_time, 0.0)
+    t_acc = sv.cruise_speed / sv.accel
+    accelerating = tau < t_acc
+    d = jnp.where(accelerating, 0.5 * sv.accel * tau * tau, sv.cruise_speed * (tau - 0.5 * t_acc))
+    return veh.s0 + d, jnp.where(accelerating, sv.accel * tau, sv.cruise_speed)
+
+
+def vehicle_present(veh: Vehicle, t, layout: SceneLayout):
+    """Whether the jam car is in the scene at time t: this episode has one, and it has not yet
+    driven RUN_OUT m past the road's end."""
+    return veh.present & (vehicle_s(veh, t, layout)[0] < layout.road.length + RUN_OUT)
+
+
+def vehicle_box(veh: Vehicle, t, layout: SceneLayout) -> jnp.ndarray:
+    """Box (5,) of the jam car at time t (s), in the lane's centre heading along it."""
+    s, _ = vehicle_s(veh, t, layout)
     x, y, yaw = road.frenet_to_world(s, 0.0, layout)
-    box = jnp.stack([x, y, yaw, 0.5 * layout.stopped_vehicle.length, 0.5 * layout.stopped_vehicle.width])
-    return box, present
+    sv = layout.stopped_vehicle
+    return jnp.stack([x, y, yaw, 0.5 * sv.length, 0.5 * sv.width])

@@ -27,7 +27,7 @@ from jaxocc.sim.dynamics import DynamicsParams, EgoState
 from jaxocc.sim.environment import Environment
 from jaxocc.sim.ogm import GridParams
 from jaxocc.sim.scenes import N_DIFFICULTIES, SceneLayout, get_layout
-from jaxocc.sim.state import EnvParams, EnvState
+from jaxocc.sim.state import EnvParams, EnvState, ego_box
 
 
 ACTION_SHAPE = (2,)  # (v_f m/s, l_f m)
@@ -92,6 +92,7 @@ class Env(Environment):
         dyn = fields.pop("dynamics", DynamicsParams(v_f_range=(-6.0, v_lim + 5.0)))
         if "temperature" in fields and "smooth" not in fields and not isinstance(fields["temperature"], jax.core.Tracer):
             fields["smooth"] = float(np.max(fields["temperature"])) > 0
+        fields.setdefault("max_steps", self.layout.time_limit)
         params = EnvParams(
             layout=fields.pop("layout", self.layout),
             grid=grid if grid is not None else GridParams(),
@@ -156,6 +157,10 @@ class Env(Environment):
     def num_actions(self) -> int:
         return 2
 
+    def is_truncated(self, state: EnvState, params: EnvParams):
+        """The time limit or the end of the road (both truncations)."""
+        return state.truncated
+
     # ------------------------------------------------------------------ the step's pieces
     def initial_state(self, key, params: EnvParams) -> EnvState:
         """A new episode's state, before anything is observed (its `ogm` is not yet set)."""
@@ -171,10 +176,6 @@ class Env(Environment):
         if lay.occluder is not None:
             boxes.append(actors.occluder_box(lay, difficulty))
             box_on.append(jnp.array(True))
-        if lay.stopped_vehicle is not None:
-            box, present = actors.sample_stopped_vehicle(k_veh, lay)
-            boxes.append(box)
-            box_on.append(present)
         if lay.barrier is not None:
             centre, radius = actors.barrier_circle(lay, difficulty)
         else:
@@ -189,6 +190,8 @@ class Env(Environment):
             box_on=jnp.stack(box_on) if box_on else jnp.zeros((0,), bool),
             barrier_centre=centre,
             barrier_radius=jnp.asarray(radius, jnp.float32),
+            vehicle=None if lay.stopped_vehicle is None else actors.sample_vehicle(
+                k_veh, lay, params.dynamics.step_seconds / params.dynamics.n_substeps),
             ogm=jnp.zeros((params.grid.size, params.grid.size)),
             terminated=jnp.zeros((), bool),
             truncated=jnp.zeros((), bool),
@@ -227,27 +230,32 @@ class Env(Environment):
         t_start = state.t.astype(jnp.float32) * dyn.step_seconds
 
         def body(carry, k):
-            ego, survival = carry
+            ego, peds, survival = carry
             new = dynamics.substep(ego, action, dyn)
-            p = collision.collision_probability(state, new, t_start + (k + 1) * h, params)
+            t_to = t_start + (k + 1) * h
+            # Pedestrians walk on, giving way to the ego where it stands (`actors.walk`).
+            peds = actors.walk(peds, t_to - h, t_to, ego_box(new, params), lay)
+            p = collision.collision_probability(state.replace(peds=peds), new, t_to, params)
             # Freeze the ego once it has surely collided (the hard mode's first colliding sub-step).
             ego = jax.tree.map(lambda a, b: jnp.where(survival <= 0.0, a, b), ego, new)
-            return (ego, survival * (1.0 - p)), None
+            return (ego, peds, survival * (1.0 - p)), None
 
-        (ego, survival), _ = jax.lax.scan(
-            body, (state.ego, jnp.ones((), jnp.float32)), jnp.arange(dyn.n_substeps)
+        (ego, peds, survival), _ = jax.lax.scan(
+            body, (state.ego, state.peds, jnp.ones((), jnp.float32)), jnp.arange(dyn.n_substeps)
         )
         over = state.terminated | state.truncated
         live = ~over
         collided = (survival <= 0.0) & live
         accel = (ego.v - state.ego.v) / dyn.step_seconds
+        # Only a collision is terminal; the end of the road, like the time limit, is a truncation
+        # (the drive goes on beyond the scene: a learner bootstraps there). `success` marks it.
         success = (ego.s >= lay.road.length) & ~collided & live
-        terminated = jnp.where(over, state.terminated, collided | success)
+        terminated = jnp.where(over, state.terminated, collided)
         t = state.t + 1
-        truncated = jnp.where(over, state.truncated, (t >= params.max_steps) & ~terminated)
+        truncated = jnp.where(over, state.truncated, ((t >= params.max_steps) | success) & ~terminated)
         # The expected reward: 0 on collision, so the hard mode's reward where p is 0 or 1.
         r = jnp.where(over, 0.0, survival * reward.reward(ego.v, accel, ego.l, False, lay.road.speed_limit))
-        moved = state.replace(ego=ego, accel=accel, t=t, terminated=terminated, truncated=truncated)
+        moved = state.replace(ego=ego, peds=peds, accel=accel, t=t, terminated=terminated, truncated=truncated)
         new = jax.tree.map(lambda old, now: jnp.where(over, old, now), state, moved)
         info = {
             "speed": new.ego.v,

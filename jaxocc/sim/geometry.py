@@ -72,6 +72,20 @@ def box_circle_overlap(box, centre, radius):
     return dx * dx + dy * dy <= radius * radius
 
 
+def box_point_distance(box, px, py):
+    """Signed distance (m) from points (px, py) to box (5,): negative inside."""
+    x, y = to_frame(px, py, box[0], box[1], box[2])
+    qx, qy = jnp.abs(x) - box[3], jnp.abs(y) - box[4]
+    outside = safe_norm(jnp.maximum(qx, 0.0), jnp.maximum(qy, 0.0))
+    return outside + jnp.minimum(jnp.maximum(qx, qy), 0.0)
+
+
+def box_circle_gap(box, centre, radius):
+    """Signed gap (m) between box (5,) and circles (..., 2), (...): <= 0 exactly when they overlap
+    (as `box_circle_overlap`)."""
+    return box_point_distance(box, centre[..., 0], centre[..., 1]) - radius
+
+
 def ray_circle_distance(dirs, centre, radius):
     """Distance (B,) along unit rays (B, 2) from the origin to the circle, inf if missed.
 

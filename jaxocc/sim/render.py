@@ -12,7 +12,7 @@ from matplotlib.path import Path  # noqa: E402
 from jaxocc.sim import actors, geometry, ogm, road  # noqa: E402
 from jaxocc.sim import observation  # noqa: E402
 from jaxocc.sim.env import Env  # noqa: E402
-from jaxocc.sim.state import EnvParams, EnvState, ego_box  # noqa: E402
+from jaxocc.sim.state import EnvParams, EnvState, ego_box, obstacles  # noqa: E402
 
 CHANNELS = ("OGM now", "OGM previous step", "road raster", "speed plane")
 
@@ -48,10 +48,11 @@ def draw_scene(ax, env: Env, state: EnvState, params: EnvParams, window: float =
     ax.plot(end[:, 0], end[:, 1], color="gold", lw=2, zorder=2)
     if lay.barrier is not None:
         ax.add_patch(Circle(np.asarray(state.barrier_centre), float(state.barrier_radius), color="#8b5a2b", zorder=3))
-    for box, on in zip(np.asarray(state.boxes), np.asarray(state.box_on)):
+    t = float(state.t) * float(params.dynamics.step_seconds)
+    world = obstacles(state, t, params)  # the static boxes and the jam car at t
+    for box, on in zip(np.asarray(world.boxes), np.asarray(world.box_on)):
         if on:
             ax.add_patch(Polygon(np.asarray(geometry.box_corners(box)), color="#3b5b92", zorder=3))
-    t = float(state.t) * float(params.dynamics.step_seconds)
     pos, present = actors.pedestrian_positions(state.peds, t)
     for p, on in zip(np.asarray(pos), np.asarray(present)):
         if on:

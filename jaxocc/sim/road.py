@@ -62,10 +62,11 @@ def road_raster(x, y, layout: SceneLayout):
 def world_to_frenet(x, y, yaw, layout: SceneLayout):
     """Frenet (s, l, heading relative to the lane) of a world pose (x, y, yaw rad).
 
-    The inverse of `frenet_to_world` (for the curved road, on the arc's first turn).
+    The inverse of `frenet_to_world` (for the curved road, for s in [-R/2, 2 pi R - R/2)).
     """
     if not layout.road.curved:
         return jnp.asarray(x), jnp.asarray(y), jnp.asarray(yaw)
     radius = layout.road.curve_radius
-    s = radius * jnp.arctan2(x, radius - y)
+    angle = jnp.arctan2(x, radius - y)
+    s = radius * jnp.where(angle < -0.5, angle + 2 * jnp.pi, angle)
     return s, lateral_offset(x, y, layout), yaw - s / radius

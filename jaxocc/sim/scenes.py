@@ -75,7 +75,10 @@ class Occluder:
 
 @struct.dataclass
 class Pedestrians:
-    """How pedestrians are spawned: behind the occluder, then across the crosswalk."""
+    """How pedestrians are spawned (behind the occluder, then across the crosswalk), and how they
+    give way: a pedestrian does not step to within `wait_margin` of a vehicle in its way (standing
+    or moving, as SUMO's persons on a crossing); it waits where it is until the way is clear. A
+    vehicle that arrives while it is in its path hits it."""
 
     count: int = struct.field(pytree_node=False)
     radius: float
@@ -83,6 +86,7 @@ class Pedestrians:
     spawn_time_range: Range  # each pedestrian appears at t0 ~ U(range)
     spawn_depth_range: Range  # how far behind the occluder's far side it appears
     far_margin: float  # how far beyond the far road edge it walks
+    wait_margin: float = 0.5  # m: how close a pedestrian walks up to a vehicle in its way
 
 
 @struct.dataclass
@@ -94,12 +98,16 @@ class Barrier:
 
 @struct.dataclass
 class StoppedVehicle:
-    """A car standing in the ego lane in some episodes."""
+    """A car standing in the ego lane in some episodes (a traffic jam), until the jam clears at
+    a random time; then it drives off along the lane, accelerating to a cruising speed."""
 
     prob: float  # probability that it is there in an episode
     s_range: Range  # its centre's s ~ U(range)
     length: float
     width: float
+    clear_time_range: Range = (10.0, 20.0)  # s from the episode's start: the jam clears at ~ U(range)
+    accel: float = 2.0  # m/s^2 as it drives off
+    cruise_speed: float = 10.0  # m/s it accelerates to
 
 
 @struct.dataclass
@@ -109,6 +117,7 @@ class SceneLayout:
     name: str = struct.field(pytree_node=False)
     road: Road
     ego: Ego
+    time_limit: int = struct.field(pytree_node=False, default=30)  # steps: EnvParams.max_steps' default
     crosswalk: Optional[Crosswalk] = None
     occluder: Optional[Occluder] = None
     pedestrians: Optional[Pedestrians] = None
@@ -130,20 +139,32 @@ EGO = Ego(length=4.5, width=1.8, speed0_range=(0.5, 1.0))  # speed0_range is rep
 
 PEDESTRIAN_CROSSING = SceneLayout(
     name="pedestrian_crossing",
-    road=Road(length=120.0, lane_width=3.5, sidewalk_width=2.5, speed_limit=10.0, lanes_left=1),
+    # 300 m of road: at the speed limit the 30 s time limit, not the road's end, ends an episode.
+    road=Road(length=300.0, lane_width=3.5, sidewalk_width=2.5, speed_limit=10.0, lanes_left=1),
     ego=EGO.replace(speed0_range=(5.0, 10.0)),
     crosswalk=Crosswalk(s=75.0, width=4.0),
-    occluder=Occluder(length=8.0, width=2.5, end_s=72.5, gap=(4.0, 3.0, 2.0, 1.0, 0.3)),
+    # The van ends 3.5 m before the crosswalk, 1 m from the road at difficulty 5: a careful
+    # driver that creeps and looks sees a pedestrian step out in time (the aware planner: 3.1%
+    # collisions at 8.5 m/s), where at 0.3 m and 0.5 m before the crosswalk nobody could.
+    occluder=Occluder(length=8.0, width=2.5, end_s=69.5, gap=(4.0, 3.0, 2.0, 1.5, 1.0)),
     pedestrians=Pedestrians(count=4, radius=0.3, speed_range=(1.0, 2.0), spawn_time_range=(0.0, 8.0),
                             spawn_depth_range=(0.5, 3.0), far_margin=3.0),
 )
 
 CURVED_ROAD = SceneLayout(
     name="curved_road",
-    road=Road(length=150.0, lane_width=3.5, sidewalk_width=0.0, speed_limit=15.0, curve_radius=60.0),
-    ego=EGO.replace(speed0_range=(7.5, 15.0)),
+    # A 300 m arc of radius 60 m (286 degrees; with SUMO's 30 m lead-in and run-out it stays
+    # within one turn), 40 s: room to stop behind the jam and drive on. The speed limit, 17 m/s,
+    # is where a hidden hazard remains at difficulty 5: the sight distance around the barrier
+    # (33 m at l = 0) is shorter than a stop from 17 m/s after one 1 s decision step (35 m); the
+    # grid (42 m ahead) still sees past a stop from it at 4 m/s^2 (36 m + 2.25 m to the front).
+    road=Road(length=300.0, lane_width=3.5, sidewalk_width=0.0, speed_limit=17.0, curve_radius=60.0),
+    ego=EGO.replace(speed0_range=(8.5, 17.0)),
+    time_limit=40,
     barrier=Barrier(gap=(6.0, 4.5, 3.0, 1.5, 0.5)),
-    stopped_vehicle=StoppedVehicle(prob=0.5, s_range=(40.0, 135.0), length=4.5, width=1.8),
+    # The jam stands in the first third of the road and clears 4-10 s into the episode.
+    stopped_vehicle=StoppedVehicle(prob=0.5, s_range=(40.0, 100.0), length=4.5, width=1.8,
+                                   clear_time_range=(4.0, 10.0), accel=2.0, cruise_speed=17.0),
 )
 
 SCENES = {layout.name: layout for layout in (PEDESTRIAN_CROSSING, CURVED_ROAD)}

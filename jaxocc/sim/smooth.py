@@ -54,26 +54,11 @@ def soft_or(probs, axis=0):
     return 1.0 - none
 
 
-# ---------------------------------------------------------------------------- signed gaps
-def box_point_distance(box, px, py):
-    """Signed distance (m) from points (px, py) to box (5,): negative inside."""
-    x, y = geometry.to_frame(px, py, box[0], box[1], box[2])
-    qx, qy = jnp.abs(x) - box[3], jnp.abs(y) - box[4]
-    outside = safe_norm(jnp.maximum(qx, 0.0), jnp.maximum(qy, 0.0))
-    return outside + jnp.minimum(jnp.maximum(qx, qy), 0.0)
-
-
-def box_circle_gap(box, centre, radius):
-    """Signed gap (m) between box (5,) and circles (..., 2), (...): <= 0 exactly when they overlap
-    (as `geometry.box_circle_overlap`)."""
-    return box_point_distance(box, centre[..., 0], centre[..., 1]) - radius
-
-
 def collision_probability(box, obstacles, temperature):
     """P(the ego box (5,) touches any obstacle) (`ogm.Obstacles`, world frame), obstacles independent."""
-    p = [obstacles.ped_on * soft_leq0(box_circle_gap(box, obstacles.ped_centres, obstacles.ped_radius), temperature)]
+    p = [obstacles.ped_on * soft_leq0(geometry.box_circle_gap(box, obstacles.ped_centres, obstacles.ped_radius), temperature)]
     if obstacles.barrier_radii.shape[0]:
-        p.append(soft_leq0(box_circle_gap(box, obstacles.barrier_centres, obstacles.barrier_radii), temperature))
+        p.append(soft_leq0(geometry.box_circle_gap(box, obstacles.barrier_centres, obstacles.barrier_radii), temperature))
     if obstacles.boxes.shape[0]:
         gaps = jax.vmap(geometry.box_box_separation, in_axes=(None, 0))(box, obstacles.boxes)
         p.append(obstacles.box_on * soft_leq0(gaps, temperature))
@@ -103,8 +88,8 @@ def box_hidden(px, py, box, temperature):
     w1 = soft_leq0(-(e1x * py - e1y * px) / pr, temperature)
     w2 = soft_leq0(-(px * e2y - py * e2x) / pr, temperature)
     beyond = soft_leq0(((e2x - e1x) * (py - e1y) - (e2y - e1y) * (px - e1x)) / chord, temperature)
-    inside = soft_leq0(box_point_distance(box, px, py), temperature)
-    origin_inside = soft_leq0(box_point_distance(box, 0.0, 0.0), temperature)
+    inside = soft_leq0(geometry.box_point_distance(box, px, py), temperature)
+    origin_inside = soft_leq0(geometry.box_point_distance(box, 0.0, 0.0), temperature)
     return soft_or(jnp.stack([w1 * w2 * beyond, inside, jnp.broadcast_to(origin_inside, inside.shape)]))
 
 
@@ -131,7 +116,7 @@ def per_obstacle_distance(px, py, obstacles):
         c = obstacles.barrier_centres[i]
         out.append(safe_norm(px - c[0], py - c[1]) - obstacles.barrier_radii[i])
     for i in range(obstacles.boxes.shape[0]):
-        out.append(box_point_distance(obstacles.boxes[i], px, py))
+        out.append(geometry.box_point_distance(obstacles.boxes[i], px, py))
     return jnp.stack(out) if out else jnp.zeros((0,) + jnp.shape(px))
 
 

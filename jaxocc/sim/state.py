@@ -6,7 +6,7 @@ observation (`jaxocc.sim.observation`) and the collision model (`jaxocc.sim.coll
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional
 
 import jax
 import jax.numpy as jnp
@@ -84,8 +84,9 @@ class EnvState:
     t: jnp.ndarray  # int32, steps elapsed
     difficulty: jnp.ndarray  # int32, difficulty the episode was built at
     peds: actors.Pedestrians
-    boxes: jnp.ndarray  # (m, 5) static boxes: occluder and/or stopped vehicle
+    boxes: jnp.ndarray  # (m, 5) static boxes (the occluder)
     box_on: jnp.ndarray  # (m,) bool
+    vehicle: Optional[actors.Vehicle]  # the jam car, None where the scene has none
     barrier_centre: jnp.ndarray  # (2,)
     barrier_radius: jnp.ndarray  # () m; unused where the layout has no barrier
     ogm: jnp.ndarray  # (size, size) the OGM observed at time t
@@ -102,17 +103,22 @@ def ego_box(ego: EgoState, params: EnvParams) -> jnp.ndarray:
 
 
 def obstacles(state: EnvState, t, params: EnvParams) -> ogm.Obstacles:
-    """The obstacles at time t (s), world frame."""
+    """The obstacles at time t (s), world frame: pedestrians as walked so far, the static boxes,
+    then the jam car (where the scene has one) at its place at t."""
     lay = params.layout
     centres, on = actors.pedestrian_positions(state.peds, t)
     k = 0 if lay.barrier is None else 1
     radius = 0.0 if lay.pedestrians is None else lay.pedestrians.radius
+    boxes, box_on = state.boxes, state.box_on
+    if state.vehicle is not None:
+        boxes = jnp.concatenate([boxes, actors.vehicle_box(state.vehicle, t, lay)[None]])
+        box_on = jnp.concatenate([box_on, actors.vehicle_present(state.vehicle, t, lay)[None]])
     return ogm.Obstacles(
         ped_centres=centres,
         ped_radius=jnp.asarray(radius, jnp.float32),
         ped_on=on,
-        boxes=state.boxes,
-        box_on=state.box_on,
+        boxes=boxes,
+        box_on=box_on,
         barrier_centres=state.barrier_centre[None][:k],
         barrier_radii=state.barrier_radius[None][:k],
     )
