@@ -270,8 +270,9 @@ def progress_table(tasks: list[Task], total_steps: int) -> Table:
 
 
 def run_study(args, grid: dict, pool) -> list[Task]:
-    tasks = [Task(a, s, k, args.out / s / a / f"seed{k}") for s in args.scenes for a in args.agents
-             for k in grid["seeds"]]
+    # Seed by seed: every agent's seed 0 first, so a partial study already covers the grid.
+    tasks = [Task(a, s, k, args.out / s / a / f"seed{k}") for k in grid["seeds"] for s in args.scenes
+             for a in args.agents]
     for t in tasks:
         t.folder.mkdir(parents=True, exist_ok=True)
         read_progress(t)

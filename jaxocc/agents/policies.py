@@ -43,6 +43,7 @@ class Policy:
     act_fn: Callable
     meta: dict
     config: Any = None  # the agent's config (DQNConfig / SACConfig) it acts with
+    model: Any = None  # the agent object (DQN / SAC) built from the file: its nets, values, actions
 
     def act(self, obs):
         """The env action (..., 2) for observations (..., *obs_shape)."""
@@ -131,7 +132,7 @@ def load(path) -> Policy:
             raise PolicyFileError(f"{path}: params of shape {np.shape(got)} where {name!r} has {want.shape}")
     params = jax.tree.map(jnp.asarray, params)
     return Policy(agent=name, scenario=header["scenario"], obs_shape=tuple(header["obs_shape"]),
-                  params=params, act_fn=jax.jit(agent.act), meta=header["meta"], config=agent.cfg)
+                  params=params, act_fn=jax.jit(agent.act), meta=header["meta"], config=agent.cfg, model=agent)
 
 
 def policy_for(policy: str, env, env_params) -> Callable:

@@ -1,0 +1,43 @@
+"""benchmarks.values: each action's value under the agent's measure and the mean, along real
+reference episodes of a shipped policy; bad input refused."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from benchmarks import values
+
+SHIPPED = "checkpoints/pedestrian_crossing/{}/policy-seed0.msgpack"
+
+
+def test_the_probe_writes_every_action_s_values_and_the_choice(tmp_path):
+    result = values.main(["--policy", SHIPPED.format("cqr-dqn-pi"), "--episodes", "2", "--out", str(tmp_path)])
+    on_disk = json.loads((tmp_path / "values-cqr-dqn-pi-pedestrian_crossing.json").read_text())
+    assert on_disk["value"] == "q1" and on_disk["reference"] == "aware" and len(on_disk["actions"]) == 18
+    assert (tmp_path / "values-cqr-dqn-pi-pedestrian_crossing.png").stat().st_size > 10_000
+    for ep in result["episodes"]:
+        assert 0 < len(ep["steps"]) <= 30 and ep["length"] == len(ep["steps"])
+        for row in ep["steps"]:
+            measure, mean = np.asarray(row["measure"]), np.asarray(row["mean"])
+            assert measure.shape == mean.shape == (18,)
+            assert row["chosen"] == int(np.argmax(measure))
+            assert np.all(measure <= mean + 1e-3)  # q_1, the lowest quantile, is below the mean
+    # The aware planner's first step starts at the episode's start.
+    assert result["episodes"][0]["steps"][0]["t"] == 0
+
+
+def test_bad_input_exits_2(tmp_path):
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "benchmarks.values", *args, "--out", str(tmp_path)],
+                              capture_output=True, text=True)
+    done = run("--policy", SHIPPED.format("sac"))
+    assert done.returncode == 2 and "the SAC family's files hold the actor only" in done.stderr
+    done = run("--policy", SHIPPED.format("dqn"), "--scenario", "curved_road")
+    assert done.returncode == 2 and "trained on 'pedestrian_crossing'" in done.stderr
+    done = run("--policy", SHIPPED.format("dqn"), "--reference", "ppo")
+    assert done.returncode == 2 and "valid: fixed, naive, aware" in done.stderr
+    junk = tmp_path / "junk.msgpack"
+    junk.write_bytes(b"\x00nope")
+    done = run("--policy", str(junk))
+    assert done.returncode == 2 and "not a readable jaxocc policy" in done.stderr
