@@ -2,10 +2,12 @@
 
     python -m benchmarks.study [--agents qr-dqn cqr-dqn-pi ...] [--scenes curved_road ...]
         [--seeds 3] [--steps 500000] [--set KEY=VALUE ...] [--eval-steps 10000]
-        [--out runs/study] [--jobs 2] [--ray ADDRESS] [--no-progress]
+        [--out runs/study] [--ship checkpoints] [--jobs 2] [--ray ADDRESS] [--no-progress]
 
 Each run is `python -m jaxocc.train` of one agent, scene and seed into OUT/SCENE/AGENT/seedK
-(its log in train.log there), then `python -m jaxocc.evaluate` of its policy into eval.json.
+(its log in train.log there), then `python -m jaxocc.evaluate` of its policy into eval.json;
+`--ship DIR` copies each done run, without its checkpoint (the replay buffer), to
+DIR/SCENE/AGENT/seedK.
 By default the runs go to this machine's cores, one run per core (pinned to it), the rest queued;
 with `--ray ADDRESS` (or `auto`) they are Ray tasks on an existing cluster (`pip install
 '.[cluster]'`; OUT must be on a file system every node sees). A progress table shows each
@@ -42,6 +44,7 @@ from jaxocc.training.config import RunConfig, parse_settings
 
 DEFAULT_OUT = pathlib.Path("runs/study")
 POLICY = "policy-seed0.msgpack"
+SHIPPED_FILES = (POLICY, "metrics.jsonl", "run.json", "train.log", "eval.json")  # not the checkpoint
 LOG_TAIL = 12  # lines of a failed run's log shown
 
 
@@ -165,6 +168,17 @@ def write_index(out: pathlib.Path, grid: dict, tasks: list[Task]) -> None:
     atomic_write(out / "study.json", json.dumps({"grid": grid, "runs": runs}, indent=2))
 
 
+def ship(task: Task, dest: pathlib.Path) -> pathlib.Path:
+    """Copy a done run's policy, log, metrics, config and evaluation (not its checkpoint, which
+    holds the replay buffer) to DEST/SCENE/AGENT/seedK; returns that folder."""
+    folder = dest / task.scene / task.agent / f"seed{task.seed}"
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in SHIPPED_FILES:
+        if (task.folder / name).exists():
+            atomic_write(folder / name, (task.folder / name).read_bytes())
+    return folder
+
+
 # ------------------------------------------------------------------------- executors
 class LocalPool:
     """Runs commands as subprocesses, each pinned to one core of this machine."""
@@ -278,6 +292,8 @@ def run_study(args, grid: dict, pool) -> list[Task]:
         read_progress(t)
         if next_command(t, grid) is None:
             t.status = "done"
+            if args.ship:
+                ship(t, args.ship)
     write_index(args.out, grid, tasks)
     queue = [t for t in tasks if t.status != "done"]
     live = None if args.no_progress else Live(progress_table(tasks, grid["steps"]), refresh_per_second=1)
@@ -293,7 +309,7 @@ def run_study(args, grid: dict, pool) -> list[Task]:
                     say(f"FAILED {task.name} (exit {code}); the end of {task.folder / 'train.log'}:\n{log_tail(task)}")
                 elif next_command(task, grid) is None:
                     task.status = "done"
-                    say(f"done {task.name}")
+                    say(f"done {task.name}" + (f": shipped to {ship(task, args.ship)}" if args.ship else ""))
                 else:
                     task.status = "trained"
                     queue.insert(0, task)  # its evaluation next
@@ -334,6 +350,8 @@ def main(argv=None):
     parser.add_argument("--eval-steps", type=int, default=10_000, help="env steps of each run's evaluation")
     parser.add_argument("--checkpoint-every", type=int, default=50_000, help="env steps between checkpoints")
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
+    parser.add_argument("--ship", type=pathlib.Path, default=None, metavar="DIR",
+                        help="copy each done run (not its checkpoint) to DIR/SCENE/AGENT/seedK")
     parser.add_argument("--jobs", type=int, default=None, help="runs at once (default: this machine's cores, "
                         "or the cluster's CPUs with --ray)")
     parser.add_argument("--ray", default=None, metavar="ADDRESS", help="run on this Ray cluster ('auto': the local one)")
@@ -342,6 +360,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         check_writable(args.out)
+        if args.ship:
+            check_writable(args.ship)
         grid = check_grid(args)
         if args.jobs is not None and args.jobs <= 0:
             raise StudyError(f"--jobs must be > 0, got {args.jobs}")

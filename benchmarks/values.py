@@ -1,18 +1,22 @@
-"""The value probe: why a DQN-family agent drives as it does, along reference episodes.
+"""The value probe: why an agent drives as it does, along reference episodes.
 
-    python -m benchmarks.values --policy PATH [--scenario S] [--reference aware] [--episodes 4]
-        [--seed 0] [--difficulty 5] [--out benchmarks/results/values]
+    python -m benchmarks.values (--policy PATH | --run FOLDER) [--scenario S] [--reference aware]
+        [--episodes 4] [--seed 0] [--difficulty 5] [--out benchmarks/results/values]
 
 Rolls out the reference planner (default: the aware planner) for `--episodes` episodes of the
-policy's scene in JAX (deterministic, no auto-reset) and, at every step of them, asks the agent
-for its return distribution (its quantiles) of every action of its trajectory grid: each
-action's value under the agent's own measure (mean, q_1, CVaR, ...: its config's `value`) and
-under the mean, and the action it would choose. Writes OUT/values-AGENT-SCENE.json (per episode
-and step: the ego's s and speed, the reference's action, both values of all 18 actions, the
-agent's choice) and OUT/values-AGENT-SCENE.png (per episode: the value under the agent's measure
-and under the mean of each action against time, coloured by the action's final speed, and the
-chosen action's speed). The SAC family's policy files hold the actor only, so its critic
-cannot be probed from them (exit code 2).
+agent's scene in JAX (deterministic, no auto-reset) and, at every step of them, asks the agent
+for its return distribution (its quantiles) of a set of actions: each action's value under the
+agent's own measure (mean, q_1, CVaR, ...: its config's `value`) and under the mean, and the
+action it would choose. A DQN-family agent: every action of its 18-action trajectory grid. A
+SAC-family agent: its actor's action and the grid's six final speeds at the actor's lateral
+offset, valued by its twin critic (the lower one under its measure, as it trains). `--policy` reads
+an exported policy (DQN family: a policy file holds no critic); `--run` a training run's folder
+(`run.json` and `checkpoint.msgpack`, any agent; seed 0 of the run).
+
+Writes OUT/values-AGENT-SCENE.json (per episode and step: the ego's s and speed, the reference's
+action, the actions probed, both values of each, the agent's choice) and OUT/values-AGENT-SCENE.png
+(per episode: each action's value under the agent's measure and under the mean against time,
+coloured by the action's final speed, and the chosen speed beside the reference's).
 """
 from __future__ import annotations
 
@@ -27,9 +31,13 @@ import numpy as np
 from jaxocc.agents import losses, planners
 from jaxocc.agents.dqn import DQN
 from jaxocc.agents.policies import PolicyFileError, load
+from jaxocc.agents.registry import SPEED_FRACTIONS
 from jaxocc.files import atomic_write, check_writable
 from jaxocc.sim.env import make
 from jaxocc.sim.scenes import SCENES
+from jaxocc.training.checkpoints import CheckpointError, load_checkpoint
+from jaxocc.training.config import RunConfig
+from jaxocc.training.run import Run
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results/values")
 
@@ -52,13 +60,68 @@ def reference_episodes(env, params, reference: str, episodes: int, seed: int, st
     return jax.lax.scan(body, (obs, state, jnp.ones(episodes, bool)), None, length=steps)[1]
 
 
-def probe(policy, obs):
-    """Each action's value under the agent's measure and under the mean (..., n_actions), and the
-    chosen action index (...)."""
-    agent: DQN = policy.model
-    z = agent.net.apply(policy.params, obs)  # (..., n_actions, n_quantiles)
-    measure = losses.distribution_value(z, agent.cfg.value)
-    return measure, z.mean(axis=-1), jnp.argmax(measure, axis=-1)
+class Probed:
+    """An agent to probe: its name, scene, value measure and a probe(obs) function."""
+
+    def __init__(self, name, scenario, value, fn):
+        self.name, self.scenario, self.value, self.fn = name, scenario, value, fn
+
+
+def dqn_probe(agent: DQN, params):
+    """obs (..., *shape) -> (actions (..., 18, 2), measure, mean (..., 18), chosen index (...))."""
+    def fn(obs):
+        z = agent.net.apply(params, obs)  # (..., n_actions, n_quantiles)
+        measure = losses.distribution_value(z, agent.cfg.value)
+        actions = jnp.broadcast_to(agent.action_table, measure.shape + (2,))
+        return actions, measure, z.mean(axis=-1), jnp.argmax(measure, axis=-1)
+    return fn
+
+
+def sac_probe(agent, state, v_lim: float):
+    """obs (B, *shape) -> (actions (B, 7, 2), measure, mean (B, 7), chosen (B,) = 0): the actor's
+    action, then the grid's final speeds at its lateral offset."""
+    def fn(obs):
+        mean_u, _ = agent.actor.apply(state.actor, obs)
+        a = jnp.tanh(mean_u)  # (B, 2) in [-1, 1]
+        v_f = jnp.asarray(SPEED_FRACTIONS, jnp.float32) * v_lim
+        v_u = jnp.clip(2.0 * (v_f - agent.low[0]) / (agent.high[0] - agent.low[0]) - 1.0, -1.0, 1.0)
+        alt = jnp.stack([jnp.broadcast_to(v_u, a.shape[:1] + v_u.shape),
+                         jnp.broadcast_to(a[:, 1:2], a.shape[:1] + v_u.shape)], axis=-1)
+        cand = jnp.concatenate([a[:, None], alt], axis=1)  # (B, K, 2)
+
+        def value_of(u):  # u (B, 2) -> the lower twin's quantiles (B, N)
+            return losses.lower_critic(agent.critic.apply(state.critic, obs, u), agent.cfg.value)
+
+        z = jax.vmap(value_of, in_axes=1, out_axes=1)(cand)  # (B, K, N)
+        measure = losses.distribution_value(z, agent.cfg.value)
+        return agent.env_action(cand), measure, z.mean(axis=-1), jnp.zeros(a.shape[:1], jnp.int32)
+    return fn
+
+
+def from_policy(path):
+    """(the agent of exported policy `path`, the policy)."""
+    policy = load(path)
+    if not isinstance(policy.model, DQN):
+        raise ValueError(f"{path} is a {policy.agent!r} policy: the SAC family's files hold the actor only, "
+                         "so there is no critic to probe; pass its training run's folder with --run")
+    return Probed(policy.agent, policy.scenario, policy.config.value, dqn_probe(policy.model, policy.params)), policy
+
+
+def from_run(folder: pathlib.Path):
+    """(the agent of training run `folder` (seed 0), from its run.json and checkpoint; None)."""
+    try:
+        saved = json.loads((folder / "run.json").read_text())["config"]
+    except (OSError, ValueError, KeyError) as e:
+        raise ValueError(f"{folder} is not a training run's folder (no readable run.json: {e})") from None
+    cfg = RunConfig(**dict(saved, settings=tuple(sorted(saved.get("settings", {}).items()))))
+    run = Run(cfg)
+    ts, _ = load_checkpoint(folder / "checkpoint.msgpack", run)
+    state = jax.tree.map(lambda x: x[0], ts.agent)
+    if isinstance(run.agent, DQN):
+        fn = dqn_probe(run.agent, state.params)
+    else:
+        fn = sac_probe(run.agent, state, float(run.env_params.layout.road.speed_limit))
+    return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn), None
 
 
 def plot(result: dict, path: pathlib.Path) -> None:
@@ -67,21 +130,23 @@ def plot(result: dict, path: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    actions = np.asarray(result["actions"])
-    speeds = actions[:, 0]
-    colours = plt.cm.viridis((speeds - speeds.min()) / max(np.ptp(speeds), 1e-6))
     eps = result["episodes"]
+    all_speeds = np.array([a[0] for ep in eps for row in ep["steps"] for a in row["actions"]])
+    lo, span = all_speeds.min(), max(np.ptp(all_speeds), 1e-6)
     fig, axes = plt.subplots(3, len(eps), figsize=(4 * len(eps), 9), squeeze=False, sharex="col")
     for j, ep in enumerate(eps):
         t = [row["t"] for row in ep["steps"]]
         for row_i, key, label in ((0, "measure", f"value ({result['value']})"), (1, "mean", "value (mean)")):
             vals = np.array([row[key] for row in ep["steps"]])
+            speeds = np.array([[a[0] for a in row["actions"]] for row in ep["steps"]])
             for k in range(vals.shape[1]):
-                axes[row_i, j].plot(t, vals[:, k], color=colours[k], lw=0.8, alpha=0.8)
+                axes[row_i, j].plot(t, vals[:, k], color=plt.cm.viridis((np.median(speeds[:, k]) - lo) / span),
+                                    lw=0.8, alpha=0.8)
             chosen = [row[key][row["chosen"]] for row in ep["steps"]]
             axes[row_i, j].plot(t, chosen, "k.", ms=5, label="chosen")
             axes[row_i, j].set_ylabel(label)
-        axes[2, j].step(t, [speeds[row["chosen"]] for row in ep["steps"]], where="post", label="agent's choice v_f")
+        axes[2, j].step(t, [row["actions"][row["chosen"]][0] for row in ep["steps"]], where="post",
+                        label="agent's choice v_f")
         axes[2, j].plot(t, [row["v"] for row in ep["steps"]], label=f"{result['reference']}'s speed")
         axes[2, j].set_xlabel("step (s)")
         axes[2, j].set_ylabel("m/s")
@@ -97,8 +162,10 @@ def plot(result: dict, path: pathlib.Path) -> None:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--policy", required=True, help="an exported DQN-family policy file")
-    parser.add_argument("--scenario", default=None, help="default: the policy's own scene")
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--policy", help="an exported DQN-family policy file")
+    source.add_argument("--run", type=pathlib.Path, help="a training run's folder (run.json, checkpoint.msgpack)")
+    parser.add_argument("--scenario", default=None, help="default: the agent's own scene")
     parser.add_argument("--reference", default="aware", help=f"one of: {', '.join(planners.PLANNERS)}")
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
@@ -107,44 +174,43 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         check_writable(args.out)
-        policy = load(args.policy)
-        if not isinstance(policy.model, DQN):
-            raise ValueError(f"{args.policy} is a {policy.agent!r} policy: the SAC family's files hold the actor "
-                             "only, so there is no critic to probe; pass a DQN-family policy")
-        scene = args.scenario or policy.scenario
-        if scene not in SCENES:
-            raise ValueError(f"unknown scenario {scene!r}; valid scenarios: {', '.join(SCENES)}")
-        if scene != policy.scenario:
-            raise ValueError(f"{args.policy} was trained on {policy.scenario!r}, not {scene!r}")
         if args.reference not in planners.PLANNERS:
             raise ValueError(f"unknown reference {args.reference!r}; valid: {', '.join(planners.PLANNERS)}")
         if args.episodes <= 0:
             raise ValueError(f"--episodes must be > 0, got {args.episodes}")
+        agent, policy = from_policy(args.policy) if args.policy else from_run(args.run)
+        scene = args.scenario or agent.scenario
+        if scene not in SCENES:
+            raise ValueError(f"unknown scenario {scene!r}; valid scenarios: {', '.join(SCENES)}")
+        if scene != agent.scenario:
+            raise ValueError(f"{args.policy or args.run} was trained on {agent.scenario!r}, not {scene!r}")
         env = make(scene)
         params = env.make_params(difficulty=args.difficulty)
-        policy.check_obs_shape(env.observation_space(params).shape)
-    except (ValueError, PolicyFileError) as e:
+        if policy is not None:
+            policy.check_obs_shape(env.observation_space(params).shape)
+    except (ValueError, PolicyFileError, CheckpointError) as e:
         parser.exit(2, f"error: {e}\n")
     obs, alive, s, v, ref_action, collided = jax.jit(reference_episodes, static_argnums=(0, 2, 3, 4, 5))(
         env, params, args.reference, args.episodes, args.seed, int(params.max_steps))
-    measure, mean, chosen = jax.jit(lambda o: probe(policy, o))(obs)
-    alive, s, v, collided = np.asarray(alive), np.asarray(s), np.asarray(v), np.asarray(collided)
-    measure, mean, chosen, ref_action = (np.asarray(x) for x in (measure, mean, chosen, ref_action))
+    flat = obs.reshape((-1,) + obs.shape[2:])
+    actions, measure, mean, chosen = (np.asarray(x).reshape(obs.shape[:2] + np.shape(x)[1:])
+                                      for x in jax.jit(agent.fn)(flat))
+    alive, s, v, collided, ref_action = (np.asarray(x) for x in (alive, s, v, collided, ref_action))
     episodes = []
     for e in range(args.episodes):
         steps = [{"t": t, "s": float(s[t, e]), "v": float(v[t, e]), "reference_action": ref_action[t, e].tolist(),
-                  "measure": measure[t, e].tolist(), "mean": mean[t, e].tolist(), "chosen": int(chosen[t, e])}
+                  "actions": actions[t, e].tolist(), "measure": measure[t, e].tolist(), "mean": mean[t, e].tolist(),
+                  "chosen": int(chosen[t, e])}
                  for t in range(alive.shape[0]) if alive[t, e]]
         episodes.append({"steps": steps, "length": len(steps), "collision": bool(collided[:, e].any())})
-    result = {"agent": policy.agent, "policy": str(args.policy), "scenario": scene, "value": policy.config.value,
-              "reference": args.reference, "difficulty": args.difficulty, "seed": args.seed,
-              "actions": np.asarray(policy.model.action_table).tolist(), "episodes": episodes}
+    result = {"agent": agent.name, "source": str(args.policy or args.run), "scenario": scene, "value": agent.value,
+              "reference": args.reference, "difficulty": args.difficulty, "seed": args.seed, "episodes": episodes}
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"values-{policy.agent}-{scene}"
+    stem = args.out / f"values-{agent.name}-{scene}"
     atomic_write(stem.with_suffix(".json"), json.dumps(result))
     plot(result, stem.with_suffix(".png"))
     for j, ep in enumerate(episodes):
-        picks = [policy.model.action_table[row["chosen"]][0] for row in ep["steps"]]
+        picks = [row["actions"][row["chosen"]][0] for row in ep["steps"]]
         print(f"episode {j}: {len(ep['steps'])} steps, the agent's choice of v_f: "
               + " ".join(f"{float(x):.0f}" for x in picks))
     print(f"wrote {stem}.json and {stem}.png")

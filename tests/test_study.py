@@ -55,9 +55,13 @@ def test_a_killed_study_resumes_and_never_trains_a_finished_run_twice(tmp_path):
     log0 = (out / "curved_road" / "qr-dqn" / "seed0" / "train.log").read_text()
     assert "--resume" in log0
     logs = {r["log"]: pathlib.Path(r["log"]).read_text() for r in runs}
-    again = _study(*args)  # everything finished: nothing runs
+    shipped = tmp_path / "ship"
+    again = _study(*args, "--ship", str(shipped))  # everything finished: nothing runs, the runs are shipped
     assert again.returncode == 0 and "2 of 2 runs done" in again.stdout
     assert {k: pathlib.Path(k).read_text() for k in logs} == logs
+    for k in (0, 1):
+        files = sorted(p.name for p in (shipped / "curved_road" / "qr-dqn" / f"seed{k}").iterdir())
+        assert files == ["eval.json", "metrics.jsonl", "policy-seed0.msgpack", "run.json", "train.log"]
 
 
 @pytest.mark.slow

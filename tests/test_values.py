@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from benchmarks import values
 
@@ -14,13 +15,13 @@ SHIPPED = "checkpoints/pedestrian_crossing/{}/policy-seed0.msgpack"
 def test_the_probe_writes_every_action_s_values_and_the_choice(tmp_path):
     result = values.main(["--policy", SHIPPED.format("cqr-dqn-pi"), "--episodes", "2", "--out", str(tmp_path)])
     on_disk = json.loads((tmp_path / "values-cqr-dqn-pi-pedestrian_crossing.json").read_text())
-    assert on_disk["value"] == "q1" and on_disk["reference"] == "aware" and len(on_disk["actions"]) == 18
+    assert on_disk["value"] == "q1" and on_disk["reference"] == "aware"
     assert (tmp_path / "values-cqr-dqn-pi-pedestrian_crossing.png").stat().st_size > 10_000
     for ep in result["episodes"]:
         assert 0 < len(ep["steps"]) <= 30 and ep["length"] == len(ep["steps"])
         for row in ep["steps"]:
             measure, mean = np.asarray(row["measure"]), np.asarray(row["mean"])
-            assert measure.shape == mean.shape == (18,)
+            assert measure.shape == mean.shape == (18,) and np.shape(row["actions"]) == (18, 2)
             assert row["chosen"] == int(np.argmax(measure))
             assert np.all(measure <= mean + 1e-3)  # q_1, the lowest quantile, is below the mean
     # The aware planner's first step starts at the episode's start.
@@ -32,7 +33,7 @@ def test_bad_input_exits_2(tmp_path):
         return subprocess.run([sys.executable, "-m", "benchmarks.values", *args, "--out", str(tmp_path)],
                               capture_output=True, text=True)
     done = run("--policy", SHIPPED.format("sac"))
-    assert done.returncode == 2 and "the SAC family's files hold the actor only" in done.stderr
+    assert done.returncode == 2 and "the SAC family's files hold the actor only" in done.stderr and "--run" in done.stderr
     done = run("--policy", SHIPPED.format("dqn"), "--scenario", "curved_road")
     assert done.returncode == 2 and "trained on 'pedestrian_crossing'" in done.stderr
     done = run("--policy", SHIPPED.format("dqn"), "--reference", "ppo")
@@ -41,3 +42,19 @@ def test_bad_input_exits_2(tmp_path):
     junk.write_bytes(b"\x00nope")
     done = run("--policy", str(junk))
     assert done.returncode == 2 and "not a readable jaxocc policy" in done.stderr
+    done = run("--run", str(tmp_path))
+    assert done.returncode == 2 and "not a training run's folder" in done.stderr
+
+
+@pytest.mark.slow
+def test_a_sac_run_is_probed_through_its_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    subprocess.run([sys.executable, "-m", "jaxocc.train", "--agent", "cqr-sac-pi", "--scenario", "curved_road",
+                    "--steps", "500", "--set", "num_envs=2", "--out", str(run), "--no-progress"], check=True)
+    result = values.main(["--run", str(run), "--episodes", "1", "--out", str(tmp_path / "v")])
+    assert result["agent"] == "cqr-sac-pi" and result["value"] == "q1"
+    for row in result["episodes"][0]["steps"]:
+        actions = np.asarray(row["actions"])
+        assert actions.shape == (7, 2) and row["chosen"] == 0  # the actor's action, then 6 speeds
+        np.testing.assert_allclose(actions[1:, 1], actions[0, 1], atol=1e-5)  # at the actor's offset
+        assert np.all(np.asarray(row["measure"]) <= np.asarray(row["mean"]) + 1e-3)
