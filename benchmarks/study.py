@@ -30,6 +30,7 @@ import os
 import pathlib
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -229,6 +230,8 @@ class RayPool:
         except ImportError:
             raise StudyError("--ray needs the ray package: pip install '.[cluster]'") from None
         self.ray = ray
+        if not ray.is_initialized() and address != "auto":
+            _check_reachable(address)
         try:
             if not ray.is_initialized():
                 ray.init(address=address, log_to_driver=False)
@@ -256,6 +259,17 @@ class RayPool:
         stopped = list(self.running.values())
         self.running.clear()
         return stopped
+
+
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """Fail fast on a HOST:PORT (or ray://HOST:PORT) that accepts no connection: ray.init
+    itself retries such an address for minutes."""
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except (OSError, ValueError) as e:
+        raise StudyError(f"cannot reach the Ray cluster at {address!r}: {e}; start it (`ray start --head`) "
+                         "or pass its HOST:PORT") from None
 
 
 def _run_logged(cmd: list[str], log_path: str) -> int:

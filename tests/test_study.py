@@ -97,10 +97,13 @@ def test_bad_input_exits_2_before_anything_trains(tmp_path):
 
 
 def test_an_unreachable_ray_cluster_exits_2(tmp_path):
+    start = time.time()
     done = _study("--ray", "127.0.0.1:1", "--agents", "qr-dqn", "--out", str(tmp_path / "s"), "--no-progress",
                   timeout=300)
-    assert done.returncode == 2
-    assert "cannot reach the Ray cluster at '127.0.0.1:1'" in done.stderr or "pip install '.[cluster]'" in done.stderr
+    assert done.returncode == 2 and "cannot reach the Ray cluster at '127.0.0.1:1'" in done.stderr, done.stderr
+    assert time.time() - start < 60  # refused up front, not after ray's own retries
+    done = _study("--ray", "not-an-address", "--agents", "qr-dqn", "--out", str(tmp_path / "s"), "--no-progress")
+    assert done.returncode == 2 and "cannot reach the Ray cluster at 'not-an-address'" in done.stderr
 
 
 @pytest.mark.slow
