@@ -94,6 +94,19 @@ def _driver(params, speed, clear):
     return act
 
 
+def _three_drivers(env, params, state, v, d, clear, gamma) -> dict:
+    """keep / brake / early from `state` (a threat d m ahead of an ego at v m/s): each driver's
+    return, discounted return and whether it collided; early's cautious speed too."""
+    early = min(v, cautious_speed(d))
+    out = {}
+    for name, speed in (("keep", None), ("brake", v), ("early", early)):
+        st = state if name != "early" else state.replace(ego=state.ego.replace(v=jnp.float32(speed)))
+        out[name] = dict(zip(("return", "discounted", "collided"),
+                             returns(env, params, st, _driver(params, speed, clear), gamma)))
+    out["early"]["speed_mps"] = round(early, 2)
+    return out
+
+
 def crossing_rows(gamma, jam):
     env = jaxocc.make("pedestrian_crossing")
     params = env.make_params(difficulty=5)
@@ -124,11 +137,7 @@ def crossing_rows(gamma, jam):
                 return pos[0, 1] > 0.5 * lay.road.lane_width + 1.5
 
             row = {"scene": "pedestrian_crossing", "threat": "pedestrian steps out", "d_m": d, "v_mps": round(v, 2)}
-            for name, speed in (("keep", None), ("brake", v), ("early", min(v, cautious_speed(d)))):
-                st = state if speed is None or name == "brake" else state.replace(ego=state.ego.replace(v=jnp.float32(speed)))
-                row[name] = dict(zip(("return", "discounted", "collided"), returns(env, p, st, _driver(p, speed, clear), gamma)))
-            row["early"]["speed_mps"] = round(min(v, cautious_speed(d)), 2)
-            out.append(row)
+            out.append(dict(row, **_three_drivers(env, p, state, v, d, clear, gamma)))
     return out
 
 
@@ -155,11 +164,7 @@ def curve_rows(gamma, jam):
 
             row = {"scene": "curved_road", "threat": f"jam car at s = {car_s:g} m", "d_m": round(d, 1), "v_mps": round(v, 2),
                    "jam_s": jam}
-            for name, speed in (("keep", None), ("brake", v), ("early", min(v, cautious_speed(d)))):
-                st = state if speed is None or name == "brake" else state.replace(ego=state.ego.replace(v=jnp.float32(speed)))
-                row[name] = dict(zip(("return", "discounted", "collided"), returns(env, p, st, _driver(p, speed, clear), gamma)))
-            row["early"]["speed_mps"] = round(min(v, cautious_speed(d)), 2)
-            out.append(row)
+            out.append(dict(row, **_three_drivers(env, p, state, v, d, clear, gamma)))
     return out
 
 
