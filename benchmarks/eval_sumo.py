@@ -1,18 +1,24 @@
-"""The paper's Table 1 in real SUMO, beside the same episodes in the JAX simulator.
+"""The paper's Table 1 in real SUMO, beside the same episodes in the JAX simulator, over seeds.
 
     python -m benchmarks.eval_sumo [--agents fixed aware qr-dqn ...] [--policy NAME=PATH ...]
-        [--scenes curved_road pedestrian_crossing] [--episodes 60] [--seeds 1] [--seed 0]
-        [--workers 2] [--difficulty 5] [--checkpoints checkpoints] [--out benchmarks/results/sumo]
+        [--seeds 0 | all | K ...] [--scenes curved_road pedestrian_crossing] [--episodes 100]
+        [--scene-seed 0] [--workers 2] [--difficulty 5] [--checkpoints checkpoints]
+        [--out benchmarks/results/sumo]
 
-With no arguments: the three planners and every shipped agent (CHECKPOINTS/SCENE/AGENT/
-policy-seed0.msgpack) in both scenes, 60 episodes each at difficulty 5, over 2 SUMO worker
-processes. Each episode's scene is drawn by the JAX env from (seed, episode), run in SUMO
-(`sumo_bridge.SumoEnv`) and, for the comparison, replayed in the JAX simulator.
+With no arguments: the three planners and training seed 0 of every shipped agent
+(CHECKPOINTS/SCENE/AGENT/seed0/policy-seed0.msgpack) in both scenes, 100 episodes each at
+difficulty 5, over 2 SUMO worker processes; `--seeds all` evaluates every shipped seed, the
+full table. Episode i's scene is drawn by the JAX env from (--scene-seed, i), the same scenes
+for every policy and seed, run in SUMO (`sumo_bridge.SumoEnv`) and, for the comparison,
+replayed in the JAX simulator.
 
 Every SUMO episode is appended to OUT/episodes.jsonl as it ends; rerunning with the same --out
-resumes where a killed run stopped. OUT/table1_sumo.json gets, per agent and scene, the SUMO
-and JAX metrics, their gap (SUMO - JAX) and how often SUMO's own collision report agreed with
-our footprint check. The printed table has the paper's layout, each cell "SUMO / JAX (gap)".
+resumes where a killed run stopped. OUT/table1_sumo.json gets, per agent and scene, each seed's
+SUMO and JAX metrics, their gap (SUMO - JAX), how the paired episodes agree, and the summary
+over seeds: the mean with a 95% stratified-bootstrap interval over seeds (rliable). The printed
+tables (one per scene) have the paper's layout, each cell "SUMO [interval] / JAX (paper)"; the
+interval is over seeds where an agent has two or more, else over the episodes (Wilson for the
+collision rate, normal for r_bar), as it is for the planners.
 """
 from __future__ import annotations
 
@@ -27,43 +33,48 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from jaxocc.agents.policies import PolicyFileError, policy_for
 from jaxocc.evaluation import metrics
 from jaxocc.files import check_writable
-from jaxocc.evaluation.table import AGENTS, DEFAULT_CHECKPOINTS, METRICS, PLANNERS, SCENES, policy_path
+from jaxocc.evaluation.paper import PAPER
+from jaxocc.evaluation.table import (AGENTS, DEFAULT_CHECKPOINTS, METRICS, PLANNERS, POLICY_FILE, SCENES, chosen_seeds,
+                                     interval, parse_seeds, policy_path, shipped_seeds)
 from jaxocc.sim.env import make
 from sumo_bridge import evaluation
 from sumo_bridge.binaries import SumoNotFoundError, binary, libsumo
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results/sumo")
-DEFAULT_EPISODES = 60
+DEFAULT_EPISODES = 100
 
 
 def policies_for(args) -> dict:
-    """scene -> {name: policy} from the options; raises ValueError with the valid names."""
+    """scene -> [(name, training seed or None, policy)] from the options; raises ValueError
+    with the valid names."""
     unknown = [a for a in args.agents or [] if a not in AGENTS + PLANNERS]
     if unknown:
         raise ValueError(f"unknown agent(s) {', '.join(unknown)}; valid agents: {', '.join(PLANNERS + AGENTS)}")
     bad = [s for s in args.scenes if s not in SCENES]
     if bad:
         raise ValueError(f"unknown scene(s) {', '.join(bad)}; valid scenes: {', '.join(SCENES)}")
-    extra = {}
+    seeds = parse_seeds(args.seeds)
+    extra = []
     for item in args.policy or []:
         name, sep, path = item.partition("=")
         if not sep or not name or not path:
             raise ValueError(f"--policy takes NAME=PATH, got {item!r}")
-        extra[name] = path
+        extra.append((name, None, path))
     out = {}
     for scene in args.scenes:
-        chosen = {}
+        chosen = []
         names = args.agents if args.agents is not None else (list(PLANNERS) + list(AGENTS) if not extra else [])
         for name in names:
             if name in PLANNERS:
-                chosen[name] = name
-            elif policy_path(args.checkpoints, scene, name).exists():
-                chosen[name] = str(policy_path(args.checkpoints, scene, name))
-            elif args.agents is not None:
-                raise ValueError(f"no shipped policy for {name!r} on {scene!r} "
-                                 f"({policy_path(args.checkpoints, scene, name)} is missing)")
-        chosen.update(extra)
-        out[scene] = chosen
+                chosen.append((name, None, name))
+                continue
+            ks = chosen_seeds(args.checkpoints, scene, name, seeds)
+            if not ks and args.agents is not None:
+                raise ValueError(f"no shipped policy for {name!r} on {scene!r} with seeds {' '.join(args.seeds)} "
+                                 f"(shipped seeds: {shipped_seeds(args.checkpoints, scene, name) or 'none'}, "
+                                 f"under {args.checkpoints / scene / name}/seedK/{POLICY_FILE})")
+            chosen += [(name, k, str(policy_path(args.checkpoints, scene, name, k))) for k in ks]
+        out[scene] = chosen + extra
     return out
 
 
@@ -72,7 +83,7 @@ def check_policies(plan: dict, difficulty: int) -> None:
     for scene, chosen in plan.items():
         env = make(scene)
         params = env.make_params(difficulty=difficulty)
-        for policy in chosen.values():
+        for _, _, policy in chosen:
             policy_for(policy, env, params)
 
 
@@ -89,42 +100,72 @@ def agreement(sumo_recs: list, jax_recs: list) -> dict:
             "same_outcome_pct": 100.0 * sum(x == y for x, y in zip(a, b)) / max(len(a), 1)}
 
 
-def cell(sumo, jax_value) -> str:
+def cell(row: dict, key: str, paper) -> str:
+    """"SUMO [interval] / JAX (paper)" of a row's metric."""
     fmt = lambda v: "-" if v != v else f"{v:.2f}"  # noqa: E731  (nan -> "-")
-    return f"{fmt(sumo)} / {fmt(jax_value)} ({fmt(sumo - jax_value)})"
+    sumo, band = row["sumo"][key], interval(row["sumo"], key)
+    text = fmt(sumo) + ("" if band is None else f" [{band[0]:.2f}, {band[1]:.2f}]")
+    return f"{text} / {fmt(row['jax'][key])} ({'-' if paper is None else f'{paper:g}'})"
 
 
 def markdown(table: dict) -> str:
-    scenes = [s for s in SCENES if s in table]
-    head = "| agent | " + " | ".join(f"{label} {scene}" for scene in scenes for _, label in METRICS) + " |"
-    lines = [head, "|" + "---|" * (1 + len(scenes) * len(METRICS))]
-    for name in PLANNERS + AGENTS + tuple(sorted({n for s in scenes for n in table[s]} - set(PLANNERS + AGENTS))):
-        if not any(name in table[s] for s in scenes):
-            continue
-        cells = []
-        for scene in scenes:
-            row = table[scene].get(name)
-            for key, _ in METRICS:
-                cells.append("missing" if row is None else cell(row["sumo"][key], row["jax"][key]))
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    """One table per scene: the paper's agents, then the planners, then extra policies."""
+    out = []
+    for scene in [s for s in SCENES if s in table]:
+        rows = table[scene]
+        out += [f"{scene} (SUMO [95% interval] / JAX (paper)):\n",
+                "| agent | seeds | " + " | ".join(label for _, label in METRICS) + " |",
+                "|" + "---|" * (2 + len(METRICS))]
+        for name in AGENTS + PLANNERS + tuple(sorted(set(rows) - set(AGENTS + PLANNERS))):
+            row = rows.get(name)
+            if row is None:
+                if name in AGENTS + PLANNERS:
+                    out.append(f"| {name} | - | " + " | ".join(["missing"] * len(METRICS)) + " |")
+                continue
+            paper = PAPER.get(name)
+            cells = [cell(row["summary"], key, None if paper is None else paper[key][SCENES.index(scene)])
+                     for key, _ in METRICS]
+            seeds = ",".join(str(k) for k in row["seeds"]) or "-"
+            out.append(f"| {name} | {seeds} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out).rstrip() + "\n"
+
+
+def evaluated(name: str, seed, policy: str, eps: list, records: list) -> dict:
+    """One policy's paired SUMO and JAX episodes: metrics, gap and agreement."""
+    sumo_recs = [r for r in records if r["name"] == name and r["policy"] == policy and r["scene"] == eps[0].scene]
+    jax_recs = evaluation.jax_episodes(eps)
+    sumo_m = metrics.summarise(evaluation.log_of(sumo_recs))
+    jax_m = metrics.summarise(evaluation.log_of(jax_recs))
+    return {"policy": policy, "seed": seed, "sumo": sumo_m, "jax": jax_m,
+            "gap": {k: sumo_m[k] - jax_m[k] for k, _ in METRICS},
+            "agreement": agreement(sumo_recs, jax_recs),
+            "sumo_collision_report_agrees": sum(r["collision"] == r["sumo_collision"] for r in sumo_recs),
+            "episodes": len(sumo_recs)}
+
+
+def summary_over_seeds(per_seed: list) -> dict:
+    """A row's SUMO and JAX summaries: over seeds where there are two or more, else the one's."""
+    if len(per_seed) == 1:
+        return {"sumo": per_seed[0]["sumo"], "jax": per_seed[0]["jax"]}
+    return {side: metrics.over_seeds([p[side] for p in per_seed]) for side in ("sumo", "jax")}
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", nargs="+", default=None, help=f"of: {', '.join(PLANNERS + AGENTS)}")
     parser.add_argument("--policy", nargs="+", default=None, metavar="NAME=PATH", help="extra policy files")
+    parser.add_argument("--seeds", nargs="+", default=["0"], help="training seeds: 0 (default), all, or K ...")
     parser.add_argument("--scenes", nargs="+", default=list(SCENES))
-    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per agent, scene and seed")
-    parser.add_argument("--seeds", type=int, default=1)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per policy, scene and seed")
+    parser.add_argument("--scene-seed", type=int, default=0, help="episode i's scene is drawn from (this, i)")
     parser.add_argument("--workers", type=int, default=2, help="SUMO worker processes")
     parser.add_argument("--difficulty", type=int, default=5)
     parser.add_argument("--checkpoints", type=pathlib.Path, default=DEFAULT_CHECKPOINTS)
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
-    for name in ("episodes", "seeds", "workers"):
+    for name in ("episodes", "workers"):
         if getattr(args, name) <= 0:
             parser.error(f"--{name} must be > 0")
     if not 1 <= args.difficulty <= 5:
@@ -138,57 +179,51 @@ def main(argv=None):
     except (ValueError, PolicyFileError, SumoNotFoundError) as e:
         parser.exit(2, f"error: {e}\n")
 
-    episodes = [evaluation.Episode(name, policy, scene, args.difficulty, seed, i)
-                for scene, chosen in plan.items() for name, policy in chosen.items()
-                for seed in range(args.seed, args.seed + args.seeds) for i in range(args.episodes)]
+    episodes = {(scene, name, policy): [evaluation.Episode(name, policy, scene, args.difficulty, args.scene_seed, i)
+                                        for i in range(args.episodes)]
+                for scene, chosen in plan.items() for name, _, policy in chosen}
+    flat = [ep for eps in episodes.values() for ep in eps]
     args.out.mkdir(parents=True, exist_ok=True)
     jsonl = args.out / "episodes.jsonl"
     done_before = {evaluation.record_key(r) for r in evaluation.read_records(jsonl)}
-    resumed = sum(ep.key in done_before for ep in episodes)
-    print(f"{len(episodes)} SUMO episodes ({resumed} already in {jsonl}), {args.workers} workers", flush=True)
+    resumed = sum(ep.key in done_before for ep in flat)
+    print(f"{len(flat)} SUMO episodes ({resumed} already in {jsonl}), {args.workers} workers", flush=True)
 
     start = time.perf_counter()
     if args.no_progress:
-        records = evaluation.run(episodes, jsonl, args.workers)
+        records = evaluation.run(flat, jsonl, args.workers)
     else:
         with Progress(TextColumn("SUMO episodes"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()) as bar:
-            task = bar.add_task("sumo", total=len(episodes), completed=resumed)
-            records = evaluation.run(episodes, jsonl, args.workers, on_record=lambda rec, pool: bar.advance(task))
+            task = bar.add_task("sumo", total=len(flat), completed=resumed)
+            records = evaluation.run(flat, jsonl, args.workers, on_record=lambda rec, pool: bar.advance(task))
     sumo_seconds = time.perf_counter() - start
 
     table: dict = {}
     for scene, chosen in plan.items():
         table[scene] = {}
-        for name in chosen:
-            eps = [ep for ep in episodes if ep.name == name and ep.scene == scene]
-            sumo_recs = [r for r in records if r["name"] == name and r["scene"] == scene]
-            jax_recs = evaluation.jax_episodes(eps)
-            sumo_m = metrics.summarise(evaluation.log_of(sumo_recs))
-            jax_m = metrics.summarise(evaluation.log_of(jax_recs))
-            table[scene][name] = {
-                "policy": chosen[name], "sumo": sumo_m, "jax": jax_m,
-                "gap": {k: sumo_m[k] - jax_m[k] for k, _ in METRICS},
-                "same_outcome_episodes": sum(a["collision"] == b["collision"] for a, b in zip(sumo_recs, jax_recs)),
-                "agreement": agreement(sumo_recs, jax_recs),
-                "sumo_collision_report_agrees": sum(r["collision"] == r["sumo_collision"] for r in sumo_recs),
-                "episodes": len(sumo_recs),
-            }
-            s = table[scene][name]
-            print(f"{scene:20s} {name:12s} SUMO coll {sumo_m['collision_pct']:6.2f}% v {sumo_m['v_bar']:5.2f} | "
-                  f"JAX coll {jax_m['collision_pct']:6.2f}% v {jax_m['v_bar']:5.2f} | SUMO's own report agrees "
-                  f"{s['sumo_collision_report_agrees']}/{s['episodes']}", flush=True)
-            g = s["agreement"]
-            print(f"{'':33s} collisions SUMO - JAX {g['collision_gap_pts']:+.2f} +- {g['collision_gap_ci_half_pts']:.2f} "
-                  f"pts, same outcome in {g['same_outcome_pct']:.1f}% of episodes", flush=True)
+        for name in dict.fromkeys(n for n, _, _ in chosen):
+            per_seed = [evaluated(name, seed, policy, episodes[(scene, name, policy)], records)
+                        for n, seed, policy in chosen if n == name]
+            table[scene][name] = {"seeds": [p["seed"] for p in per_seed if p["seed"] is not None],
+                                  "per_seed": per_seed, "summary": summary_over_seeds(per_seed)}
+            for p in per_seed:
+                sm, jm, g = p["sumo"], p["jax"], p["agreement"]
+                label = name if p["seed"] is None else f"{name} seed {p['seed']}"
+                lo, hi = g["sumo_collision_pct_ci"]
+                print(f"{scene:20s} {label:18s} SUMO coll {sm['collision_pct']:6.2f}% [{lo:.1f}, {hi:.1f}] "
+                      f"v {sm['v_bar']:5.2f} r {sm['r_bar']:6.1f} | JAX coll {jm['collision_pct']:6.2f}% "
+                      f"v {jm['v_bar']:5.2f} | SUMO - JAX {g['collision_gap_pts']:+.2f} +- "
+                      f"{g['collision_gap_ci_half_pts']:.2f} pts, same outcome {g['same_outcome_pct']:.1f}%, "
+                      f"SUMO's own report agrees {p['sumo_collision_report_agrees']}/{p['episodes']}", flush=True)
     result = {"command": "python -m benchmarks.eval_sumo " + " ".join(sys.argv[1:] if argv is None else argv),
-              "episodes_per_agent_scene_seed": args.episodes, "seeds": args.seeds, "seed": args.seed,
+              "episodes_per_policy_scene_seed": args.episodes, "scene_seed": args.scene_seed,
               "difficulty": args.difficulty, "workers": args.workers,
               "sumo_seconds_this_run": sumo_seconds, "table": table}
     path = args.out / "table1_sumo.json"
     path.write_text(json.dumps(result, indent=2))
     print()
     print(markdown(table))
-    print(f"\nwrote {path} and {jsonl}")
+    print(f"wrote {path} and {jsonl}")
     return result
 
 

@@ -3,12 +3,12 @@
     python -m benchmarks.figures [--checkpoints DIR] [--out DIR] [--episodes-steps 3000]
 
 - OUT/training_curves.png: for each scene, the mean training return, collision rate and speed
-  against env steps of every finished run under DIR/SCENE/AGENT/metrics.jsonl (each agent's mean over its
-  seeds, with a band from the lowest to the highest seed where there are several), smoothed over
-  5 chunks;
+  against env steps of every finished run, DIR/SCENE/AGENT/seedK/metrics.jsonl (each agent's
+  mean over its seeds, with a band from the lowest to the highest seed where there are several),
+  smoothed over 5 chunks (of 4k env steps);
 - OUT/behaviour.png: ego positions (s along the road, lateral offset l) at every step of many
-  episodes at difficulty 5, coloured by speed, for the planners and each shipped agent (rows)
-  in both scenes (columns).
+  episodes at difficulty 5, coloured by speed, for the planners and training seed 0 of each
+  shipped agent (rows) in both scenes (columns).
 """
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from jaxocc.agents.policies import policy_for  # noqa: E402
 from jaxocc.evaluation import evaluate  # noqa: E402
-from jaxocc.evaluation.table import AGENTS, PLANNERS, policy_path  # noqa: E402
+from jaxocc.evaluation.table import AGENTS, PLANNERS, policy_path, shipped_seeds  # noqa: E402
 from jaxocc.sim.env import make  # noqa: E402
 from jaxocc.sim.scenes import SCENES  # noqa: E402
 
@@ -35,22 +35,20 @@ CURVES = (("mean_return", "mean return"), ("collision_rate", "collision rate"), 
 
 
 def read_runs(checkpoints: pathlib.Path, scene: str) -> dict:
-    """agent -> {seed: (env_steps (n,), {metric: (n,)})} from the metrics.jsonl of the finished
-    runs (those that exported their policy)."""
+    """agent -> {training seed: (env_steps (n,), {metric: (n,)})} from the metrics.jsonl of each
+    finished run DIR/SCENE/AGENT/seedK (one that exported its policy)."""
     runs = {}
     for agent in AGENTS:
-        path = checkpoints / scene / agent / "metrics.jsonl"
-        if not path.exists() or not policy_path(checkpoints, scene, agent).exists():
-            continue
-        by_seed: dict = {}
-        for line in path.read_text().splitlines():
-            r = json.loads(line)
-            by_seed.setdefault(r["seed"], []).append(r)
-        runs[agent] = {
-            seed: (np.array([r["env_steps"] for r in rows]),
-                   {k: np.array([np.nan if r[k] is None else r[k] for r in rows], float) for k, _ in CURVES})
-            for seed, rows in by_seed.items()
-        }
+        by_seed = {}
+        for seed in shipped_seeds(checkpoints, scene, agent):
+            path = policy_path(checkpoints, scene, agent, seed).parent / "metrics.jsonl"
+            if not path.exists():
+                continue
+            rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+            by_seed[seed] = (np.array([r["env_steps"] for r in rows]),
+                             {k: np.array([np.nan if r[k] is None else r[k] for r in rows], float) for k, _ in CURVES})
+        if by_seed:
+            runs[agent] = by_seed
     return runs
 
 
@@ -62,18 +60,19 @@ def smooth(x, window=5):
 
 
 def plot_training_curves(checkpoints: pathlib.Path, path: pathlib.Path) -> int:
+    """The paper's Figure 4 from the shipped runs' logs; returns how many runs it drew."""
     fig, axes = plt.subplots(len(SCENES), len(CURVES), figsize=(15, 4.2 * len(SCENES)), squeeze=False)
     n_runs = 0
     for row, scene in enumerate(SCENES):
         runs = read_runs(checkpoints, scene)
-        n_runs += len(runs)
+        n_runs += sum(len(seeds) for seeds in runs.values())
         for col, (key, label) in enumerate(CURVES):
             ax = axes[row, col]
             for agent, seeds in runs.items():
                 length = min(len(s[0]) for s in seeds.values())
                 steps = next(iter(seeds.values()))[0][:length]
                 ys = np.stack([smooth(m[key][:length]) for _, m in seeds.values()])
-                line, = ax.plot(steps, ys.mean(0), label=agent)
+                line, = ax.plot(steps, ys.mean(0), label=f"{agent} ({len(ys)} seed{'s' * (len(ys) > 1)})")
                 if len(ys) > 1:
                     ax.fill_between(steps, ys.min(0), ys.max(0), color=line.get_color(), alpha=0.2)
             ax.set_title(f"{scene}: {label}")

@@ -7,8 +7,8 @@ trained on both scenes (one seed, 500k env steps, the curriculum, the default co
 evaluated like Table 1 and placed on a collision rate against mean speed plot with the three
 rule-based planners as reference points.
 
-Two levels are shipped runs: at value=mean, cqr-dqn-pi's config is exactly qr-dqn's
-(`jaxocc.agents`), and at q1 it is the shipped cqr-dqn-pi. The others live under
+Two levels are shipped runs (their seed 0): at value=mean, cqr-dqn-pi's config is exactly
+qr-dqn's (`jaxocc.agents`), and at q1 it is the shipped cqr-dqn-pi. The others live under
 CHECKPOINTS/risk/SCENE/cvarALPHA and are trained (resumably) by `train_level`, i.e.
 
     python -m jaxocc.train --agent cqr-dqn-pi --scenario SCENE --steps 500000 \\
@@ -47,9 +47,9 @@ def check_level(level: str) -> str:
 
 
 def run_dir(checkpoints: pathlib.Path, scene: str, level: str) -> pathlib.Path:
-    """The run directory of `level` on `scene`: a shipped agent's, or CHECKPOINTS/risk/SCENE/LEVEL."""
+    """The run directory of `level` on `scene`: a shipped agent's seed 0, or CHECKPOINTS/risk/SCENE/LEVEL."""
     if level in SHIPPED:
-        return pathlib.Path(checkpoints) / scene / SHIPPED[level]
+        return pathlib.Path(checkpoints) / scene / SHIPPED[level] / "seed0"
     return pathlib.Path(checkpoints) / "risk" / scene / level.replace(":", "")
 
 

@@ -1,12 +1,15 @@
 """Training speed of each agent family on both scenes at the default config.
 
     python -m benchmarks.train_speed [--families dqn sac] [--chunks 3] [--out DIR] [--compare-seeds N]
+        [--updates-per-step 1 [2 4 ...]]
 
 For each family (its representative agent: qr-dqn, qr-sac; the other agents of a family differ
 only in the value and target, which cost the same) and scene: builds the default run of
 `python -m jaxocc.train` (one seed), compiles it, times `--chunks` chunks of 250 vector steps
 after the compiled first one, and prints env-steps/s, updates/s and the projected time of a
-500k-step run. Writes DIR/train_speed.json.
+500k-step run. Writes DIR/train_speed.json. `--updates-per-step K ...` times each update ratio
+(K gradient updates per vector step of 16 envs; the default config's is 1) side by side, the
+cost of a larger training budget.
 
 `--compare-seeds N` also measures the two ways to train N seeds on this machine side by side: one
 program with the N seeds vmapped (`jaxocc.train --seeds N`, all cores), and N separate
@@ -36,9 +39,11 @@ AGENT_OF_FAMILY = {"dqn": "qr-dqn", "sac": "qr-sac"}
 PAPER_STEPS = 500_000
 
 
-def measure(agent: str, scenario: str, chunks: int, seeds: int = 1) -> dict:
-    """Env-steps/s (summed over `seeds` vmapped seeds) of the default run after its compile."""
-    run = Run(RunConfig(agent=agent, scenario=scenario, steps=PAPER_STEPS, seeds=seeds))
+def measure(agent: str, scenario: str, chunks: int, seeds: int = 1, updates_per_step: int = 1) -> dict:
+    """Env-steps/s (summed over `seeds` vmapped seeds) of the default run (with
+    `updates_per_step`) after its compile."""
+    settings = () if updates_per_step == 1 else (("updates_per_step", updates_per_step),)
+    run = Run(RunConfig(agent=agent, scenario=scenario, steps=PAPER_STEPS, seeds=seeds, settings=settings).validate())
     start = time.perf_counter()
     ts = run.init()
     ts, m = run.train_chunk(ts)  # compiles; also fills the buffer past learning_starts
@@ -82,6 +87,8 @@ def main(argv=None):
     parser.add_argument("--scenes", nargs="+", default=["pedestrian_crossing", "curved_road"])
     parser.add_argument("--chunks", type=int, default=3)
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
+    parser.add_argument("--updates-per-step", type=int, nargs="+", default=[1], metavar="K",
+                        help="update ratios to time (updates per vector step of 16 envs)")
     parser.add_argument("--compare-seeds", type=int, default=0, metavar="N",
                         help="also time N vmapped seeds against N pinned one-seed processes")
     args = parser.parse_args(argv)
@@ -89,14 +96,17 @@ def main(argv=None):
         parser.error("--chunks must be > 0")
     if args.compare_seeds < 0:
         parser.error("--compare-seeds must be >= 0")
+    if min(args.updates_per_step) <= 0:
+        parser.error("--updates-per-step must be > 0")
     results = []
-    print(f"{'agent':8s} {'scene':20s} {'env-steps/s':>12s} {'updates/s':>10s} {'500k run (min)':>15s}")
+    print(f"{'agent':8s} {'scene':20s} {'updates/vstep':>13s} {'env-steps/s':>12s} {'updates/s':>10s} {'500k run (min)':>15s}")
     for fam in args.families:
         for scene in args.scenes:
-            r = measure(AGENT_OF_FAMILY[fam], scene, args.chunks)
-            results.append(r)
-            print(f"{r['agent']:8s} {scene:20s} {r['env_steps_per_s']:12,.0f} {r['updates_per_s']:10,.0f} "
-                  f"{r['projected_500k_minutes']:15.1f}", flush=True)
+            for k in args.updates_per_step:
+                r = measure(AGENT_OF_FAMILY[fam], scene, args.chunks, updates_per_step=k)
+                results.append(r)
+                print(f"{r['agent']:8s} {scene:20s} {k:13d} {r['env_steps_per_s']:12,.0f} {r['updates_per_s']:10,.0f} "
+                      f"{r['projected_500k_minutes']:15.1f}", flush=True)
     seeds = []
     if args.compare_seeds:
         n = args.compare_seeds

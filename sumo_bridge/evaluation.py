@@ -46,7 +46,7 @@ class Episode:
 
     @property
     def key(self) -> tuple:
-        return (self.name, self.scene, self.difficulty, self.seed, self.episode)
+        return (self.name, self.policy, self.scene, self.difficulty, self.seed, self.episode)
 
 
 class EvaluationError(RuntimeError):
@@ -143,7 +143,7 @@ def _drop_torn_tail(path: pathlib.Path) -> None:
 
 
 def record_key(rec: dict) -> tuple:
-    return (rec["name"], rec["scene"], rec["difficulty"], rec["seed"], rec["episode"])
+    return (rec["name"], rec["policy"], rec["scene"], rec["difficulty"], rec["seed"], rec["episode"])
 
 
 # ---------------------------------------------------------------------------------- workers

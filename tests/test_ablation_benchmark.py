@@ -2,6 +2,7 @@
 ablation (run layout, Pareto front, training a level, the study's part)."""
 import json
 import pathlib
+import shutil
 
 import jax
 import numpy as np
@@ -26,8 +27,8 @@ def test_pareto_front_by_hand():
 
 def test_levels_map_to_runs_and_commands():
     ck = pathlib.Path("checkpoints")
-    assert risk_levels.run_dir(ck, "curved_road", "mean") == ck / "curved_road" / "qr-dqn"
-    assert risk_levels.run_dir(ck, "curved_road", "q1") == ck / "curved_road" / "cqr-dqn-pi"
+    assert risk_levels.run_dir(ck, "curved_road", "mean") == ck / "curved_road" / "qr-dqn" / "seed0"
+    assert risk_levels.run_dir(ck, "curved_road", "q1") == ck / "curved_road" / "cqr-dqn-pi" / "seed0"
     assert risk_levels.run_dir(ck, "curved_road", "cvar:0.25") == ck / "risk" / "curved_road" / "cvar0.25"
     assert risk_levels.train_command(ck, "pedestrian_crossing", "cvar:0.1") == (
         "python -m jaxocc.train --agent cqr-dqn-pi --scenario pedestrian_crossing --steps 500000 "
@@ -66,8 +67,14 @@ def test_train_level_exports_a_policy_that_values_by_its_level(tmp_path):
 
 @pytest.mark.slow
 def test_risk_part_evaluates_levels_and_planners_and_plots(tmp_path, capsys):
-    """The risk part on the shipped runs (two levels, 2,048 steps: 32 vector steps of 64 envs, so episodes end), and a missing level."""
-    ck = ROOT / "checkpoints"
+    """The risk part on real runs (two levels, 2,048 steps: 32 vector steps of 64 envs, so episodes
+    end): the shipped qr-dqn seed 0, and a CVaR_0.5 run of the first rules put where the study looks."""
+    ck = tmp_path / "checkpoints"
+    for level, source in (("mean", ROOT / "checkpoints/pedestrian_crossing/qr-dqn/seed0"),
+                          ("cvar:0.5", ROOT / "checkpoints/old-rules/risk/pedestrian_crossing/cvar0.5")):
+        folder = risk_levels.run_dir(ck, "pedestrian_crossing", level)
+        folder.mkdir(parents=True)
+        shutil.copy(source / "policy-seed0.msgpack", folder)
     report = ablations.main(["--parts", "risk", "--scenes", "pedestrian_crossing", "--risk-levels", "mean",
                              "cvar:0.5", "--risk-steps", "2048", "--checkpoints", str(ck), "--out", str(tmp_path)])
     rows = report["risk_levels"]["pedestrian_crossing"]
@@ -76,7 +83,7 @@ def test_risk_part_evaluates_levels_and_planners_and_plots(tmp_path, capsys):
         assert s["episodes"] > 0 and 0.0 <= s["collision_pct"] <= 100.0 and s["v_bar"] > 0.0
     assert any(s["pareto"] for s in rows["levels"].values())
     saved = json.loads((tmp_path / "risk_levels.json").read_text())
-    assert saved["results"]["pedestrian_crossing"]["levels"]["mean"]["policy"].endswith("qr-dqn/policy-seed0.msgpack")
+    assert saved["results"]["pedestrian_crossing"]["levels"]["mean"]["policy"].endswith("qr-dqn/seed0/policy-seed0.msgpack")
     assert (tmp_path / "risk_pareto.png").stat().st_size > 10_000
     assert not (tmp_path / "ablations.json").exists()  # the other parts did not run
 

@@ -13,13 +13,15 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 @pytest.mark.slow
 def test_demo_renders_both_scenes_and_rolls_out(tmp_path):
-    """The demo, its table from a checkpoints folder of two shipped agents (one per family; the
-    SUMO main job's test loads all sixteen), the others marked missing."""
+    """The demo, its table from a checkpoints folder of two real agents' seed 0 (one per family:
+    the shipped qr-dqn and a cqr-sac-pi of the first rules; the SUMO main job's test loads every
+    shipped one), the others marked missing."""
     ck = tmp_path / "checkpoints"
     for scene in ("pedestrian_crossing", "curved_road"):
-        for agent in ("qr-dqn", "cqr-sac-pi"):
-            (ck / scene / agent).mkdir(parents=True)
-            shutil.copy(ROOT / "checkpoints" / scene / agent / "policy-seed0.msgpack", ck / scene / agent)
+        for agent, source in (("qr-dqn", ROOT / "checkpoints" / scene / "qr-dqn" / "seed0"),
+                              ("cqr-sac-pi", ROOT / "checkpoints" / "old-rules" / scene / "cqr-sac-pi")):
+            (ck / scene / agent / "seed0").mkdir(parents=True)
+            shutil.copy(source / "policy-seed0.msgpack", ck / scene / agent / "seed0")
     done = subprocess.run(
         [sys.executable, "-m", "jaxocc", "--out", str(tmp_path), "--envs", "8", "--steps", "40",
          "--eval-steps", "64", "--checkpoints", str(ck)],
@@ -71,10 +73,11 @@ def test_main_job_eval_sumo_covers_every_planner_and_shipped_agent(tmp_path):
     assert done.returncode == 0, done.stderr
     table = json.loads((tmp_path / "table1_sumo.json").read_text())["table"]
     for scene in ("pedestrian_crossing", "curved_road"):
-        shipped = {p.parent.name for p in pathlib.Path("checkpoints", scene).glob("*/policy-seed0.msgpack")}
+        shipped = {p.parent.parent.name for p in pathlib.Path("checkpoints", scene).glob("*/seed0/policy-seed0.msgpack")}
         assert set(table[scene]) == {"fixed", "naive", "aware"} | shipped
-        for row in table[scene].values():
-            assert row["episodes"] == 2
+        for name, row in table[scene].items():
+            assert row["seeds"] == ([] if name in ("fixed", "naive", "aware") else [0])
+            assert [p["episodes"] for p in row["per_seed"]] == [2]
     assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == sum(len(t) * 2 for t in table.values())
 
 

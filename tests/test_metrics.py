@@ -46,8 +46,22 @@ def test_over_seeds():
     a, b = metrics.summarise(LOG), dict(metrics.summarise(LOG), r_bar=25 / 3 + 2.0)
     out = metrics.over_seeds([a, b])
     assert out["r_bar"] == pytest.approx(25 / 3 + 1.0)
-    assert out["r_bar_seeds_ci95"] == pytest.approx(1.959964 * np.std([0, 2], ddof=1) / math.sqrt(2))
+    # two seeds: the bootstrap means are r, r + 1 or r + 2, so the 95% interval is their extremes
+    assert out["r_bar_seeds_ci95"] == pytest.approx((25 / 3, 25 / 3 + 2.0))
+    assert out["collision_pct_seeds_ci95"] == pytest.approx((a["collision_pct"],) * 2)  # equal seeds
     assert out["episodes"] == 6 and out["seeds"] == 2
+    assert all(math.isnan(v) for v in metrics.over_seeds([a])["r_bar_seeds_ci95"])  # one seed: no interval
+
+
+def test_bootstrap_ci_of_three_seeds_is_seeded_and_inside_their_range():
+    x = np.array([[1.0, 10.0], [2.0, 10.0], [6.0, 13.0]])
+    lo, hi = metrics.bootstrap_ci(x)
+    assert np.array_equal((lo, hi), metrics.bootstrap_ci(x))  # the same numbers, the same interval
+    assert np.all(lo >= x.min(axis=0)) and np.all(hi <= x.max(axis=0)) and np.all(lo < x.mean(axis=0))
+    assert np.all(hi > x.mean(axis=0))
+    # each column is its own stratum: the second's interval does not depend on the first's values
+    lo2, hi2 = metrics.bootstrap_ci(x[:, 1:])
+    assert lo2[0] == pytest.approx(lo[1], abs=0.2) and hi2[0] == pytest.approx(hi[1], abs=0.2)
 
 
 def test_evaluation_is_deterministic_for_a_seed_and_writes_json(tmp_path):
@@ -69,7 +83,7 @@ def test_bad_evaluation_input(kwargs, message):
 
 
 def test_a_shipped_policy_is_refused_on_another_scene_or_grid():
-    path = pathlib.Path(__file__).resolve().parents[1] / "checkpoints/pedestrian_crossing/dqn/policy-seed0.msgpack"
+    path = pathlib.Path(__file__).resolve().parents[1] / "checkpoints/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
     env = jaxocc.make("curved_road")
     with pytest.raises(policies.PolicyFileError, match="trained on 'pedestrian_crossing'"):
         policies.policy_for(str(path), env, env.make_params(difficulty=5))

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -23,6 +25,8 @@ from jaxocc.sim.scenes import SCENES
 from jaxocc.sim.state import ego_box
 from sumo_bridge import binaries, evaluation, network
 from sumo_bridge.env import EGO, SumoEnv
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 SCENE_NAMES = ("pedestrian_crossing", "curved_road")
 
@@ -324,7 +328,7 @@ def test_eval_sumo_rejects_a_corrupt_or_mismatched_checkpoint(tmp_path):
     junk.write_bytes(b"\x00not a policy")
     done = _eval_sumo("--policy", f"x={junk}", "--scenes", "curved_road")
     assert done.returncode == 2 and "not a readable jaxocc policy" in done.stderr
-    shipped = "checkpoints/pedestrian_crossing/dqn/policy-seed0.msgpack"
+    shipped = "checkpoints/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
     done = _eval_sumo("--policy", f"x={shipped}", "--scenes", "curved_road")
     assert done.returncode == 2 and "trained on 'pedestrian_crossing'" in done.stderr
 
@@ -338,12 +342,44 @@ def test_eval_sumo_cli_writes_the_table_and_resumes(tmp_path):
     table = json.loads((tmp_path / "table1_sumo.json").read_text())["table"]["curved_road"]
     assert set(table) == {"fixed", "aware"}
     for row in table.values():
-        assert row["episodes"] == 3
-        assert set(row["gap"]) == {"r_bar", "collision_pct", "v_bar", "a5"}
+        assert row["seeds"] == [] and len(row["per_seed"]) == 1
+        assert row["per_seed"][0]["episodes"] == 3
+        assert set(row["per_seed"][0]["gap"]) == {"r_bar", "collision_pct", "v_bar", "a5"}
+        assert row["summary"]["sumo"] == row["per_seed"][0]["sumo"]  # one run: its own summary
     assert "| fixed |" in first.stdout and " / " in first.stdout
     second = _eval_sumo(*args)
     assert second.returncode == 0 and "(6 already in" in second.stdout
     assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 6
+
+
+@pytest.mark.slow
+def test_eval_sumo_summarises_an_agent_over_its_training_seeds(tmp_path):
+    """Two real qr-dqn policy files as seeds 0 and 1 (the shipped one and the first rules' one):
+    each is run on the same scenes, and the row's summary is their mean with a bootstrap interval."""
+    ck = tmp_path / "ck"
+    for seed, source in ((0, ROOT / "checkpoints/curved_road/qr-dqn/seed0"),
+                         (1, ROOT / "checkpoints/old-rules/curved_road/qr-dqn")):
+        (ck / "curved_road" / "qr-dqn" / f"seed{seed}").mkdir(parents=True)
+        shutil.copy(source / "policy-seed0.msgpack", ck / "curved_road" / "qr-dqn" / f"seed{seed}")
+    done = _eval_sumo("--agents", "qr-dqn", "--seeds", "all", "--scenes", "curved_road", "--episodes", "4",
+                      "--workers", "1", "--checkpoints", str(ck), "--out", str(tmp_path / "out"), "--no-progress")
+    assert done.returncode == 0, done.stderr
+    row = json.loads((tmp_path / "out" / "table1_sumo.json").read_text())["table"]["curved_road"]["qr-dqn"]
+    assert row["seeds"] == [0, 1] and [p["seed"] for p in row["per_seed"]] == [0, 1]
+    for side in ("sumo", "jax"):
+        values = [p[side]["v_bar"] for p in row["per_seed"]]
+        assert row["summary"][side]["v_bar"] == pytest.approx(np.mean(values))
+        lo, hi = row["summary"][side]["v_bar_seeds_ci95"]
+        assert min(values) - 1e-9 <= lo <= hi <= max(values) + 1e-9
+    records = [json.loads(line) for line in (tmp_path / "out" / "episodes.jsonl").read_text().splitlines()]
+    assert sorted((r["policy"].split("/")[-2], r["episode"]) for r in records) == [
+        (f"seed{k}", i) for k in (0, 1) for i in range(4)]
+    assert "| qr-dqn | 0,1 |" in done.stdout
+    missing = _eval_sumo("--agents", "qr-dqn", "--seeds", "7", "--scenes", "curved_road", "--checkpoints", str(ck),
+                         "--out", str(tmp_path / "out"))
+    assert missing.returncode == 2 and "shipped seeds: [0, 1]" in missing.stderr
+    bad = _eval_sumo("--seeds", "first", "--out", str(tmp_path / "out"))
+    assert bad.returncode == 2 and "--seeds takes 'all' or training seeds" in bad.stderr
 
 
 def test_jaxocc_world_to_frenet_inverts_frenet_to_world():

@@ -9,7 +9,8 @@ import pytest
 
 from benchmarks import values
 
-SHIPPED = "checkpoints/pedestrian_crossing/{}/policy-seed0.msgpack"
+SHIPPED = "checkpoints/pedestrian_crossing/{}/seed0/policy-seed0.msgpack"
+SAC_FILE = "checkpoints/old-rules/pedestrian_crossing/sac/policy-seed0.msgpack"  # a real SAC policy file
 
 
 def test_the_probe_writes_every_action_s_values_and_the_choice(tmp_path):
@@ -32,7 +33,7 @@ def test_bad_input_exits_2(tmp_path):
     def run(*args):
         return subprocess.run([sys.executable, "-m", "benchmarks.values", *args, "--out", str(tmp_path)],
                               capture_output=True, text=True)
-    done = run("--policy", SHIPPED.format("sac"))
+    done = run("--policy", SAC_FILE)
     assert done.returncode == 2 and "the SAC family's files hold the actor only" in done.stderr and "--run" in done.stderr
     done = run("--policy", SHIPPED.format("dqn"), "--scenario", "curved_road")
     assert done.returncode == 2 and "trained on 'pedestrian_crossing'" in done.stderr

@@ -6,9 +6,10 @@
 Writes out/<scene>.png (scene and observation) and out/rollout.json, and prints per scene the
 episodes finished, collision rate, mean return and speed of a constant-speed driver (the speed
 limit, centred in its lane), and the env-steps/s of the batched rollout. Then it evaluates the
-three planners and every shipped agent (checkpoints/SCENE/AGENT/policy-seed0.msgpack) for
+three planners and training seed 0 of every shipped agent (checkpoints/SCENE/AGENT/seed0/) for
 --eval-steps env steps per scene at difficulty 5 and prints the paper's Table 1 layout
-(`jaxocc.evaluation.table`), writing out/table1_jax.json; --eval-steps 0 skips it.
+(`jaxocc.evaluation.table`), writing out/table1_jax.json; --eval-steps 0 skips it. All seeds,
+with intervals over them: `python -m benchmarks.table1`.
 """
 from __future__ import annotations
 
@@ -116,8 +117,8 @@ def main(argv=None) -> dict:
         )
     (out / "rollout.json").write_text(json.dumps(results, indent=2))
     if args.eval_steps:
-        print(f"\nTable 1 (JAX, difficulty 5, {args.eval_steps} env steps per policy and scene):")
-        evaluated = table.evaluate_all(args.checkpoints, args.eval_steps, out=out / "table1_jax.json",
+        print(f"\nTable 1 (JAX, difficulty 5, {args.eval_steps} env steps per policy and scene, training seed 0):")
+        evaluated = table.evaluate_all(args.checkpoints, args.eval_steps, seeds=(0,), out=out / "table1_jax.json",
                                        log=lambda line: print(line, flush=True))
         print("\n" + table.markdown(evaluated))
     return results

@@ -10,10 +10,14 @@ is left out of the episode metrics, and its steps still count for v_bar and a5.
 - success_pct: % that reach the end of the road;
 - v_bar: mean speed over all steps (m/s);
 - a5: 5th percentile of the per-step acceleration (m/s^2), over all steps.
+
+Over seeds (`over_seeds`): the mean of each metric and its 95% stratified-bootstrap interval
+(`rliable`), the interval the study's tables report.
 """
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -75,13 +79,36 @@ def summarise(log: dict) -> dict:
     }
 
 
+SEED_METRICS = ("r_bar", "collision_pct", "success_pct", "v_bar", "a5")
+
+
+def bootstrap_ci(per_seed, reps: int = 10_000) -> tuple:
+    """The 95% stratified-bootstrap interval (rliable, percentile method) of the mean over seeds.
+
+    per_seed: (n_seeds, n_metrics); each metric is one stratum, so each gets the marginal
+    interval of its own mean. Returns (low (n_metrics,), high (n_metrics,)), nan below 2 seeds.
+    The resampling is seeded (RandomState(0)): the same numbers give the same interval.
+    """
+    x = np.asarray(per_seed, np.float64)
+    if x.shape[0] < 2:
+        return np.full(x.shape[1], np.nan), np.full(x.shape[1], np.nan)
+    from rliable import library as rly  # imported here: arch/statsmodels take ~1 s to load
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # arch's RandomState deprecation notice
+        _, ci = rly.get_interval_estimates({"x": x}, lambda s: s.mean(axis=0), reps=reps,
+                                           random_state=np.random.RandomState(0))
+    return ci["x"][0], ci["x"][1]
+
+
 def over_seeds(per_seed: list[dict]) -> dict:
-    """Mean and 95% interval (normal) of each metric over seeds' summaries."""
+    """Mean of each metric over seeds' summaries, with its 95% interval over seeds
+    (`bootstrap_ci`) as KEY_seeds_ci95 = (low, high); a seed with a nan metric is left out."""
     out = {}
-    for key in ("r_bar", "collision_pct", "success_pct", "v_bar", "a5"):
-        mean, half = mean_ci([s[key] for s in per_seed if not math.isnan(s[key])])
-        out[key] = mean
-        out[key + "_seeds_ci95"] = half
+    for key in SEED_METRICS:
+        values = np.array([s[key] for s in per_seed if not math.isnan(s[key])], np.float64)
+        out[key] = float(values.mean()) if values.size else math.nan
+        lo, hi = bootstrap_ci(values[:, None])
+        out[key + "_seeds_ci95"] = (float(lo[0]), float(hi[0]))
     out["episodes"] = sum(s["episodes"] for s in per_seed)
     out["steps"] = sum(s["steps"] for s in per_seed)
     out["seeds"] = len(per_seed)
