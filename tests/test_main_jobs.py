@@ -39,7 +39,7 @@ def test_demo_renders_both_scenes_and_rolls_out(tmp_path):
     table = json.loads((tmp_path / "table1_jax.json").read_text())["results"]
     for scene in ("pedestrian_crossing", "curved_road"):
         assert set(table[scene]) == {"fixed", "naive", "aware", "qr-dqn", "cqr-sac-pi"}
-    assert "| aware |" in done.stdout and "| sac | missing" in done.stdout
+    assert "| aware | - |" in done.stdout and "| sac | - | missing" in done.stdout
 
 
 def test_demo_rejects_bad_arguments(tmp_path):
