@@ -70,7 +70,7 @@ def test_risk_part_evaluates_levels_and_planners_and_plots(tmp_path, capsys):
     """The risk part on real runs (two levels, 2,048 steps: 32 vector steps of 64 envs, so episodes
     end): the shipped qr-dqn seed 0, and a CVaR_0.5 run of the first rules put where the study looks."""
     ck = tmp_path / "checkpoints"
-    for level, source in (("mean", ROOT / "checkpoints/pedestrian_crossing/qr-dqn/seed0"),
+    for level, source in (("mean", ROOT / "checkpoints/one-update/pedestrian_crossing/qr-dqn/seed0"),
                           ("cvar:0.5", ROOT / "checkpoints/old-rules/risk/pedestrian_crossing/cvar0.5")):
         folder = risk_levels.run_dir(ck, "pedestrian_crossing", level)
         folder.mkdir(parents=True)

@@ -18,7 +18,7 @@ def test_demo_renders_both_scenes_and_rolls_out(tmp_path):
     shipped one), the others marked missing."""
     ck = tmp_path / "checkpoints"
     for scene in ("pedestrian_crossing", "curved_road"):
-        for agent, source in (("qr-dqn", ROOT / "checkpoints" / scene / "qr-dqn" / "seed0"),
+        for agent, source in (("qr-dqn", ROOT / "checkpoints" / "one-update" / scene / "qr-dqn" / "seed0"),
                               ("cqr-sac-pi", ROOT / "checkpoints" / "old-rules" / scene / "cqr-sac-pi")):
             (ck / scene / agent / "seed0").mkdir(parents=True)
             shutil.copy(source / "policy-seed0.msgpack", ck / scene / agent / "seed0")

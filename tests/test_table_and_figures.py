@@ -9,7 +9,7 @@ from benchmarks import figures, table1
 from jaxocc.evaluation import table
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "checkpoints/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
+SHIPPED = ROOT / "checkpoints/one-update/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
 OLD_DQN = ROOT / "checkpoints/old-rules/pedestrian_crossing/dqn/policy-seed0.msgpack"  # the first rules' run
 
 

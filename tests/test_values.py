@@ -9,7 +9,7 @@ import pytest
 
 from benchmarks import values
 
-SHIPPED = "checkpoints/pedestrian_crossing/{}/seed0/policy-seed0.msgpack"
+SHIPPED = "checkpoints/one-update/pedestrian_crossing/{}/seed0/policy-seed0.msgpack"  # final rules, one update per vector step
 SAC_FILE = "checkpoints/old-rules/pedestrian_crossing/sac/policy-seed0.msgpack"  # a real SAC policy file
 
 
