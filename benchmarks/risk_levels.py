@@ -12,7 +12,9 @@ qr-dqn's (`jaxocc.agents`), and at q1 it is the shipped cqr-dqn-pi. The others l
 CHECKPOINTS/risk/SCENE/cvarALPHA and are trained (resumably) by `train_level`, i.e.
 
     python -m jaxocc.train --agent cqr-dqn-pi --scenario SCENE --steps 500000 \\
-        --set value=cvar:0.25 --out checkpoints/risk/SCENE/cvar0.25 --no-progress
+        --set updates_per_step=2 --set value=cvar:0.25 --out checkpoints/risk/SCENE/cvar0.25 --no-progress
+
+(two updates per vector step, the study's budget, as the shipped runs of the two other levels).
 
 `python -m benchmarks.ablations --parts risk` runs the study (`--train-missing` trains what is
 not there first).
@@ -38,6 +40,7 @@ LEVELS = ("mean", "cvar:0.5", "cvar:0.25", "cvar:0.1", "q1")
 SHIPPED = {"mean": "qr-dqn", "q1": "cqr-dqn-pi"}  # levels whose run is a shipped agent's
 PLANNER_MARKERS = {"fixed": "x", "naive": "+", "aware": "*"}
 TRAIN_STEPS = 500_000
+STUDY_SETTINGS = (("updates_per_step", 2),)  # the study's budget, as the shipped levels' runs (docs/study.md)
 
 
 def check_level(level: str) -> str:
@@ -58,8 +61,8 @@ def run_config(scene: str, level: str, steps: int = TRAIN_STEPS, settings: tuple
     check_level(level)
     if level in SHIPPED:
         return RunConfig(agent=SHIPPED[level], scenario=scene, steps=steps, settings=tuple(sorted(settings))).validate()
-    return RunConfig(agent="cqr-dqn-pi", scenario=scene, steps=steps,
-                     settings=tuple(sorted((("value", level),) + tuple(settings)))).validate()
+    merged = {**dict(STUDY_SETTINGS), "value": level, **dict(settings)}
+    return RunConfig(agent="cqr-dqn-pi", scenario=scene, steps=steps, settings=tuple(sorted(merged.items()))).validate()
 
 
 def train_command(checkpoints: pathlib.Path, scene: str, level: str, steps: int = TRAIN_STEPS) -> str:

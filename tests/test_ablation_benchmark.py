@@ -32,7 +32,7 @@ def test_levels_map_to_runs_and_commands():
     assert risk_levels.run_dir(ck, "curved_road", "cvar:0.25") == ck / "risk" / "curved_road" / "cvar0.25"
     assert risk_levels.train_command(ck, "pedestrian_crossing", "cvar:0.1") == (
         "python -m jaxocc.train --agent cqr-dqn-pi --scenario pedestrian_crossing --steps 500000 "
-        "--set value=cvar:0.1 --out checkpoints/risk/pedestrian_crossing/cvar0.1 --no-progress")
+        "--set updates_per_step=2 --set value=cvar:0.1 --out checkpoints/risk/pedestrian_crossing/cvar0.1 --no-progress")
     # the shipped endpoints are exactly these levels' configs
     for level, shipped in risk_levels.SHIPPED.items():
         assert agents.config("cqr-dqn-pi", value=level) == agents.config(shipped)
