@@ -17,8 +17,9 @@
   of the same ranges (the same episode draws) give the random baseline.
 - Risk levels (`benchmarks.risk_levels`). CQR-DQN_pi with its value at mean, cvar:0.5,
   cvar:0.25, cvar:0.1 and q1, evaluated like Table 1 (`--risk-steps` env steps, difficulty 5),
-  on a collision rate against mean speed (Pareto) plot with the three planners. The runs are
-  shipped; `--train-missing` trains (or resumes) any that are not there, about 10 min each here.
+  on a collision rate against mean speed (Pareto) plot with the three planners. The mean and q1
+  levels are the shipped qr-dqn and cqr-dqn-pi seed 0; `--train-missing` trains (or resumes) any
+  level that is not there, at the study's budget, about 20 min each here.
 
 Writes OUT/ablations.json, OUT/ablation_sensitivity.png and OUT/worst_case_SCENE_POLICY.png (the
 first two parts), OUT/risk_levels.json and OUT/risk_pareto.png (the last), each JSON rewritten

@@ -7,7 +7,8 @@ shipped agent, checkpoints/SCENE/AGENT/seed0) it prints the mean training return
 rate and speed in windows of --window env steps over the run's last --last env steps, and the
 least-squares slope of the per-chunk return and collision rate against env steps over those
 --last steps, per 100k env steps, with its 95% interval (t interval of the slope). A curve is
-called flat when that interval holds 0 for both the return and the collision rate. Writes JSON.
+called flat when that interval holds 0 for both the return and the collision rate (chunks in
+which no episode ended are left out). Writes JSON, rewritten after every run.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ import numpy as np
 from scipy import stats
 
 from jaxocc.evaluation.table import AGENTS, DEFAULT_CHECKPOINTS, SCENES, policy_path
-from jaxocc.files import atomic_write
+from jaxocc.files import atomic_write, check_writable
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results/budget.json")
 CURVES = ("mean_return", "collision_rate")
@@ -43,7 +44,8 @@ def slope(x, y) -> dict:
 def check(rows: list, last: int, window: int) -> dict:
     """The windows and slopes (per 100k env steps) of one run's last `last` env steps."""
     end = max(r["env_steps"] for r in rows)
-    tail = [r for r in rows if r["env_steps"] > end - last]
+    # a chunk in which no episode ended has no return or collision rate: left out
+    tail = [r for r in rows if r["env_steps"] > end - last and r["episodes"] and r["mean_return"] is not None]
     if len(tail) < 3:
         raise ValueError(f"the last {last} env steps hold {len(tail)} chunks; need at least 3")
     windows = []
@@ -73,6 +75,12 @@ def main(argv=None):
         parser.error("--last and --window must be > 0")
     runs = args.runs or [policy_path(DEFAULT_CHECKPOINTS, s, a).parent for s in SCENES for a in AGENTS
                          if policy_path(DEFAULT_CHECKPOINTS, s, a).exists()]
+    try:
+        check_writable(args.out.parent)
+        if not runs:
+            raise ValueError(f"no shipped seed-0 run under {DEFAULT_CHECKPOINTS}: name the run folders to check")
+    except ValueError as e:
+        parser.exit(2, f"error: {e}\n")
     report = {"command": "python -m benchmarks.budget " + " ".join(sys.argv[1:] if argv is None else argv),
               "last": args.last, "window": args.window, "runs": {}}
     for run in runs:
@@ -89,7 +97,7 @@ def main(argv=None):
               f"{100 * s['collision_rate']['slope']:+.1f} [{100 * s['collision_rate']['ci95'][0]:+.1f}, "
               f"{100 * s['collision_rate']['ci95'][1]:+.1f}] pts: {'flat' if result['flat'] else 'NOT flat'}")
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(args.out, json.dumps(report, indent=2))
+        atomic_write(args.out, json.dumps(report, indent=2))  # rewritten after every run
     print(f"wrote {args.out}")
     return report
 

@@ -35,7 +35,7 @@ from jaxocc.evaluation import metrics
 from jaxocc.files import check_writable
 from jaxocc.evaluation.paper import PAPER
 from jaxocc.evaluation.table import (AGENTS, DEFAULT_CHECKPOINTS, METRICS, PLANNERS, POLICY_FILE, SCENES, chosen_seeds,
-                                     interval, parse_seeds, policy_path, shipped_seeds)
+                                     file_digest, interval, parse_seeds, policy_path, shipped_seeds)
 from jaxocc.sim.env import make
 from sumo_bridge import evaluation
 from sumo_bridge.binaries import SumoNotFoundError, binary, libsumo
@@ -59,6 +59,9 @@ def policies_for(args) -> dict:
         name, sep, path = item.partition("=")
         if not sep or not name or not path:
             raise ValueError(f"--policy takes NAME=PATH, got {item!r}")
+        if name in AGENTS + PLANNERS or name in [n for n, _, _ in extra]:
+            raise ValueError(f"--policy name {name!r} is taken (a shipped agent, a planner or another --policy): "
+                             "give each extra policy a name of its own")
         extra.append((name, None, path))
     out = {}
     for scene in args.scenes:
@@ -133,7 +136,8 @@ def markdown(table: dict) -> str:
 
 def evaluated(name: str, seed, policy: str, eps: list, records: list) -> dict:
     """One policy's paired SUMO and JAX episodes: metrics, gap and agreement."""
-    sumo_recs = [r for r in records if r["name"] == name and r["policy"] == policy and r["scene"] == eps[0].scene]
+    keys = {ep.key for ep in eps}
+    sumo_recs = [r for r in records if evaluation.record_key(r) in keys]
     jax_recs = evaluation.jax_episodes(eps)
     sumo_m = metrics.summarise(evaluation.log_of(sumo_recs))
     jax_m = metrics.summarise(evaluation.log_of(jax_recs))
@@ -155,7 +159,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", nargs="+", default=None, help=f"of: {', '.join(PLANNERS + AGENTS)}")
     parser.add_argument("--policy", nargs="+", default=None, metavar="NAME=PATH", help="extra policy files")
-    parser.add_argument("--seeds", nargs="+", default=["0"], help="training seeds: 0 (default), all, or K ...")
+    parser.add_argument("--seeds", nargs="+", default=["0"], help="training seeds (ids, not a count): 0 (default), all, or K ...")
     parser.add_argument("--scenes", nargs="+", default=list(SCENES))
     parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per policy, scene and seed")
     parser.add_argument("--scene-seed", type=int, default=0, help="episode i's scene is drawn from (this, i)")
@@ -179,8 +183,10 @@ def main(argv=None):
     except (ValueError, PolicyFileError, SumoNotFoundError) as e:
         parser.exit(2, f"error: {e}\n")
 
-    episodes = {(scene, name, policy): [evaluation.Episode(name, policy, scene, args.difficulty, args.scene_seed, i)
-                                        for i in range(args.episodes)]
+    digests = {policy: ("" if policy in PLANNERS else file_digest(policy))
+               for chosen in plan.values() for _, _, policy in chosen}
+    episodes = {(scene, name, policy): [evaluation.Episode(name, policy, scene, args.difficulty, args.scene_seed, i,
+                                                           digests[policy]) for i in range(args.episodes)]
                 for scene, chosen in plan.items() for name, _, policy in chosen}
     flat = [ep for eps in episodes.values() for ep in eps]
     args.out.mkdir(parents=True, exist_ok=True)

@@ -60,7 +60,8 @@ def run_config(scene: str, level: str, steps: int = TRAIN_STEPS, settings: tuple
     """The `jaxocc.training.RunConfig` of `level` (plus extra `settings` overrides)."""
     check_level(level)
     if level in SHIPPED:
-        return RunConfig(agent=SHIPPED[level], scenario=scene, steps=steps, settings=tuple(sorted(settings))).validate()
+        merged = {**dict(STUDY_SETTINGS), **dict(settings)}
+        return RunConfig(agent=SHIPPED[level], scenario=scene, steps=steps, settings=tuple(sorted(merged.items()))).validate()
     merged = {**dict(STUDY_SETTINGS), "value": level, **dict(settings)}
     return RunConfig(agent="cqr-dqn-pi", scenario=scene, steps=steps, settings=tuple(sorted(merged.items()))).validate()
 

@@ -18,6 +18,7 @@ import argparse
 import pathlib
 
 from jaxocc.evaluation.table import DEFAULT_CHECKPOINTS, evaluate_all, markdown, parse_seeds
+from jaxocc.files import check_writable
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results")
 
@@ -27,7 +28,7 @@ def main(argv=None):
     parser.add_argument("--backend", choices=["jax"], default="jax",
                         help="jax: our simulator (the SUMO backend is benchmarks.eval_sumo's)")
     parser.add_argument("--steps", type=int, default=10_000, help="env steps per policy, scene and seed")
-    parser.add_argument("--seeds", nargs="+", default=["all"], help="training seeds: all (default) or K ...")
+    parser.add_argument("--seeds", nargs="+", default=["all"], help="training seeds (ids, not a count): all (default) or K ...")
     parser.add_argument("--checkpoints", type=pathlib.Path, default=DEFAULT_CHECKPOINTS)
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
@@ -35,6 +36,7 @@ def main(argv=None):
         parser.error("--steps must be > 0")
     try:
         seeds = parse_seeds(args.seeds)
+        check_writable(args.out)
     except ValueError as e:
         parser.error(str(e))
     args.out.mkdir(parents=True, exist_ok=True)

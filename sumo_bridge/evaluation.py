@@ -43,10 +43,11 @@ class Episode:
     difficulty: int
     seed: int
     episode: int
+    digest: str = ""  # the policy file's SHA-256 ("" for a planner): a changed file is run again
 
     @property
     def key(self) -> tuple:
-        return (self.name, self.policy, self.scene, self.difficulty, self.seed, self.episode)
+        return (self.name, self.policy, self.digest, self.scene, self.difficulty, self.seed, self.episode)
 
 
 class EvaluationError(RuntimeError):
@@ -71,7 +72,7 @@ def load_policy(policy: str, env, params) -> Callable:
 
 def record(ep: Episode, rewards, speeds, accels, info: dict, sumo_collision=None) -> dict:
     """The JSONL record of one finished episode."""
-    out = {"name": ep.name, "policy": ep.policy, "scene": ep.scene, "difficulty": ep.difficulty,
+    out = {"name": ep.name, "policy": ep.policy, "policy_sha256": ep.digest, "scene": ep.scene, "difficulty": ep.difficulty,
            "seed": ep.seed, "episode": ep.episode, "return": float(np.sum(rewards)), "length": len(rewards),
            "collision": bool(info["collision"]), "success": bool(info["success"]),
            "truncated": bool(info["truncated"]), "rewards": [float(r) for r in rewards],
@@ -143,7 +144,8 @@ def _drop_torn_tail(path: pathlib.Path) -> None:
 
 
 def record_key(rec: dict) -> tuple:
-    return (rec["name"], rec["policy"], rec["scene"], rec["difficulty"], rec["seed"], rec["episode"])
+    return (rec["name"], rec["policy"], rec.get("policy_sha256", ""), rec["scene"], rec["difficulty"], rec["seed"],
+            rec["episode"])
 
 
 # ---------------------------------------------------------------------------------- workers

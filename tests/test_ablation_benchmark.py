@@ -33,6 +33,9 @@ def test_levels_map_to_runs_and_commands():
     assert risk_levels.train_command(ck, "pedestrian_crossing", "cvar:0.1") == (
         "python -m jaxocc.train --agent cqr-dqn-pi --scenario pedestrian_crossing --steps 500000 "
         "--set updates_per_step=2 --set value=cvar:0.1 --out checkpoints/risk/pedestrian_crossing/cvar0.1 --no-progress")
+    assert risk_levels.train_command(ck, "curved_road", "mean") == (  # the study's budget, as it ships
+        "python -m jaxocc.train --agent qr-dqn --scenario curved_road --steps 500000 "
+        "--set updates_per_step=2 --out checkpoints/curved_road/qr-dqn/seed0 --no-progress")
     # the shipped endpoints are exactly these levels' configs
     for level, shipped in risk_levels.SHIPPED.items():
         assert agents.config("cqr-dqn-pi", value=level) == agents.config(shipped)

@@ -331,6 +331,9 @@ def test_eval_sumo_rejects_a_corrupt_or_mismatched_checkpoint(tmp_path):
     shipped = "checkpoints/one-update/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
     done = _eval_sumo("--policy", f"x={shipped}", "--scenes", "curved_road")
     assert done.returncode == 2 and "trained on 'pedestrian_crossing'" in done.stderr
+    for names in (("qr-dqn",), ("x", "x")):  # a name taken by an agent, or given twice
+        done = _eval_sumo("--policy", *[f"{n}={shipped}" for n in names], "--scenes", "pedestrian_crossing")
+        assert done.returncode == 2 and "is taken" in done.stderr
 
 
 @pytest.mark.slow
@@ -375,6 +378,11 @@ def test_eval_sumo_summarises_an_agent_over_its_training_seeds(tmp_path):
     assert sorted((r["policy"].split("/")[-2], r["episode"]) for r in records) == [
         (f"seed{k}", i) for k in (0, 1) for i in range(4)]
     assert "| qr-dqn | 0,1 |" in done.stdout
+    # a retrained seed (another file at the same path) is run again, not resumed from the old one
+    shutil.copy(ck / "curved_road/qr-dqn/seed0/policy-seed0.msgpack", ck / "curved_road/qr-dqn/seed1")
+    again = _eval_sumo("--agents", "qr-dqn", "--seeds", "all", "--scenes", "curved_road", "--episodes", "4",
+                       "--workers", "1", "--checkpoints", str(ck), "--out", str(tmp_path / "out"), "--no-progress")
+    assert again.returncode == 0 and "8 SUMO episodes (4 already in" in again.stdout
     missing = _eval_sumo("--agents", "qr-dqn", "--seeds", "7", "--scenes", "curved_road", "--checkpoints", str(ck),
                          "--out", str(tmp_path / "out"))
     assert missing.returncode == 2 and "shipped seeds: [0, 1]" in missing.stderr

@@ -45,7 +45,10 @@ def test_seeds_are_found_in_the_seed_folders_and_parsed(tmp_path):
     assert table.shipped_seeds(tmp_path, "curved_road", "sac") == []
     assert table.chosen_seeds(tmp_path, "curved_road", "dqn", "all") == [0, 2, 10]
     assert table.chosen_seeds(tmp_path, "curved_road", "dqn", (2, 5)) == [2]
-    assert table.parse_seeds(["all"]) == "all" and table.parse_seeds(["0", "3"]) == (0, 3)
+    assert table.parse_seeds(["all"]) == "all" and table.parse_seeds(["3", "0", "3"]) == (0, 3)
+    (tmp_path / "curved_road" / "dqn" / "seed01").mkdir()  # not a seed folder's name
+    shutil.copy(SHIPPED, tmp_path / "curved_road" / "dqn" / "seed01" / table.POLICY_FILE)
+    assert table.shipped_seeds(tmp_path, "curved_road", "dqn") == [0, 2, 10]
     for bad in (["first"], ["-1"], []):
         with pytest.raises(ValueError, match="--seeds takes 'all' or training seeds"):
             table.parse_seeds(bad)

@@ -39,7 +39,7 @@ def shipped_seeds(checkpoints: pathlib.Path, scene: str, agent: str) -> list[int
     """The training seeds of `agent` on `scene` that have a policy file, ascending."""
     folder = pathlib.Path(checkpoints) / scene / agent
     seeds = [p.parent.name[len("seed"):] for p in folder.glob(f"seed*/{POLICY_FILE}")]
-    return sorted(int(s) for s in seeds if s.isdigit())
+    return sorted(int(s) for s in seeds if s.isdigit() and str(int(s)) == s)
 
 
 def parse_seeds(words) -> str | tuple:
@@ -53,7 +53,7 @@ def parse_seeds(words) -> str | tuple:
         raise ValueError(f"--seeds takes 'all' or training seeds (integers >= 0), got {' '.join(words)!r}") from None
     if not seeds or min(seeds) < 0:
         raise ValueError(f"--seeds takes 'all' or training seeds (integers >= 0), got {' '.join(words)!r}")
-    return seeds
+    return tuple(sorted(set(seeds)))
 
 
 def chosen_seeds(checkpoints, scene: str, agent: str, seeds) -> list[int]:
@@ -64,6 +64,16 @@ def chosen_seeds(checkpoints, scene: str, agent: str, seeds) -> list[int]:
 
 def file_digest(path) -> str:
     return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
+
+
+def code_digest() -> str:
+    """SHA-256 of the jaxocc package's sources: a saved evaluation is only reused by the same code
+    (a changed simulator, planner or metric measures everything again)."""
+    root = pathlib.Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
 
 
 def interval(summary: dict, key: str):
@@ -115,7 +125,7 @@ def evaluate_all(checkpoints=DEFAULT_CHECKPOINTS, steps: int = 10_000, seeds="al
     shipped seed among `seeds` ("all" or a tuple of training seeds). Each evaluation is `steps`
     env steps on evaluation seed 0 (the same scenes for every policy). `out` (JSON) is rewritten
     after every evaluation, and an evaluation already in it for the same policy file (its
-    SHA-256) and steps is reused, so a killed table resumes."""
+    SHA-256), steps and code (`code_digest`) is reused, so a killed table resumes."""
     checkpoints = pathlib.Path(checkpoints)
     before = _previous(out, steps)
     results: dict = {scene: {} for scene in SCENES}
@@ -155,18 +165,19 @@ def evaluate_all(checkpoints=DEFAULT_CHECKPOINTS, steps: int = 10_000, seeds="al
 
 def _write(out, steps: int, results: dict) -> None:
     if out is not None:
-        atomic_write(out, json.dumps({"steps": steps, "results": results, "paper": PAPER}, indent=2))
+        atomic_write(out, json.dumps({"steps": steps, "code": code_digest(), "results": results, "paper": PAPER},
+                                     indent=2))
 
 
 def _previous(out, steps: int) -> dict:
-    """(scene, policy) -> the evaluations of an earlier table at `out` with the same steps."""
+    """(scene, policy) -> the evaluations of an earlier table at `out` with the same steps and code."""
     if out is None or not pathlib.Path(out).exists():
         return {}
     try:
         data = json.loads(pathlib.Path(out).read_text())
     except (OSError, json.JSONDecodeError):
         return {}  # a damaged table is measured again, not trusted
-    if data.get("steps") != steps:
+    if not isinstance(data, dict) or data.get("steps") != steps or data.get("code") != code_digest():
         return {}
     found = {}
     for scene, rows in data.get("results", {}).items():
