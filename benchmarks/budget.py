@@ -51,9 +51,9 @@ def check(rows: list, last: int, window: int) -> dict:
     windows = []
     for start in range(end - last, end, window):
         w = [r for r in tail if start < r["env_steps"] <= start + window]
-        eps = sum(r["episodes"] for r in w)
-        if not w or eps == 0:
+        if not w:  # every chunk in `tail` has episodes, so a window with chunks has some
             continue
+        eps = sum(r["episodes"] for r in w)
         windows.append({"from": start, "to": start + window, "episodes": eps,
                         "mean_return": sum(r["mean_return"] * r["episodes"] for r in w) / eps,
                         "collision_pct": 100 * sum(r["collision_rate"] * r["episodes"] for r in w) / eps,

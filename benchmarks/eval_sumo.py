@@ -134,10 +134,10 @@ def markdown(table: dict) -> str:
     return "\n".join(out).rstrip() + "\n"
 
 
-def evaluated(name: str, seed, policy: str, eps: list, records: list) -> dict:
-    """One policy's paired SUMO and JAX episodes: metrics, gap and agreement."""
-    keys = {ep.key for ep in eps}
-    sumo_recs = [r for r in records if evaluation.record_key(r) in keys]
+def evaluated(seed, policy: str, eps: list, by_key: dict) -> dict:
+    """One policy's paired SUMO and JAX episodes (`by_key`: record key -> SUMO record): metrics,
+    gap and agreement."""
+    sumo_recs = [by_key[ep.key] for ep in eps]
     jax_recs = evaluation.jax_episodes(eps)
     sumo_m = metrics.summarise(evaluation.log_of(sumo_recs))
     jax_m = metrics.summarise(evaluation.log_of(jax_recs))
@@ -204,11 +204,12 @@ def main(argv=None):
             records = evaluation.run(flat, jsonl, args.workers, on_record=lambda rec, pool: bar.advance(task))
     sumo_seconds = time.perf_counter() - start
 
+    by_key = {evaluation.record_key(r): r for r in records}
     table: dict = {}
     for scene, chosen in plan.items():
         table[scene] = {}
         for name in dict.fromkeys(n for n, _, _ in chosen):
-            per_seed = [evaluated(name, seed, policy, episodes[(scene, name, policy)], records)
+            per_seed = [evaluated(seed, policy, episodes[(scene, name, policy)], by_key)
                         for n, seed, policy in chosen if n == name]
             table[scene][name] = {"seeds": [p["seed"] for p in per_seed if p["seed"] is not None],
                                   "per_seed": per_seed, "summary": summary_over_seeds(per_seed)}

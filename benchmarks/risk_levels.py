@@ -59,11 +59,9 @@ def run_dir(checkpoints: pathlib.Path, scene: str, level: str) -> pathlib.Path:
 def run_config(scene: str, level: str, steps: int = TRAIN_STEPS, settings: tuple = ()):
     """The `jaxocc.training.RunConfig` of `level` (plus extra `settings` overrides)."""
     check_level(level)
-    if level in SHIPPED:
-        merged = {**dict(STUDY_SETTINGS), **dict(settings)}
-        return RunConfig(agent=SHIPPED[level], scenario=scene, steps=steps, settings=tuple(sorted(merged.items()))).validate()
-    merged = {**dict(STUDY_SETTINGS), "value": level, **dict(settings)}
-    return RunConfig(agent="cqr-dqn-pi", scenario=scene, steps=steps, settings=tuple(sorted(merged.items()))).validate()
+    agent, value = (SHIPPED[level], {}) if level in SHIPPED else ("cqr-dqn-pi", {"value": level})
+    merged = {**dict(STUDY_SETTINGS), **value, **dict(settings)}
+    return RunConfig(agent=agent, scenario=scene, steps=steps, settings=tuple(sorted(merged.items()))).validate()
 
 
 def train_command(checkpoints: pathlib.Path, scene: str, level: str, steps: int = TRAIN_STEPS) -> str:

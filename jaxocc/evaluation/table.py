@@ -127,7 +127,8 @@ def evaluate_all(checkpoints=DEFAULT_CHECKPOINTS, steps: int = 10_000, seeds="al
     after every evaluation, and an evaluation already in it for the same policy file (its
     SHA-256), steps and code (`code_digest`) is reused, so a killed table resumes."""
     checkpoints = pathlib.Path(checkpoints)
-    before = _previous(out, steps)
+    code = code_digest()
+    before = _previous(out, steps, code)
     results: dict = {scene: {} for scene in SCENES}
 
     def run(policy: str, scene: str, digest: str) -> dict:
@@ -148,28 +149,27 @@ def evaluate_all(checkpoints=DEFAULT_CHECKPOINTS, steps: int = 10_000, seeds="al
                     log(f"{scene:20s} {name:12s} missing (no {POLICY_FILE} under {checkpoints / scene / name}/seed*)")
                     continue
                 per_seed = {}
+                results[scene][name] = {"seeds": ks, "per_seed": per_seed, "summary": None}
                 for k in ks:
                     path = str(policy_path(checkpoints, scene, name, k))
                     per_seed[str(k)] = run(path, scene, file_digest(path))
-                    results[scene][name] = {"seeds": ks, "per_seed": per_seed, "summary": None}
-                    _write(out, steps, results)
+                    _write(out, steps, code, results)
                 s = metrics.over_seeds(list(per_seed.values())) if len(ks) > 1 else dict(per_seed[str(ks[0])])
                 results[scene][name]["summary"] = s
             log(f"{scene:20s} {name:12s} r_bar {s['r_bar']:7.2f}  coll {s['collision_pct']:6.2f}%  "
                 f"v_bar {s['v_bar']:5.2f}  a5 {s['a5']:6.2f}  "
                 + (f"({len(results[scene][name]['seeds'])} seeds)" if name not in PLANNERS
                    else f"({s['episodes']} episodes)"))
-            _write(out, steps, results)
+            _write(out, steps, code, results)
     return results
 
 
-def _write(out, steps: int, results: dict) -> None:
+def _write(out, steps: int, code: str, results: dict) -> None:
     if out is not None:
-        atomic_write(out, json.dumps({"steps": steps, "code": code_digest(), "results": results, "paper": PAPER},
-                                     indent=2))
+        atomic_write(out, json.dumps({"steps": steps, "code": code, "results": results, "paper": PAPER}, indent=2))
 
 
-def _previous(out, steps: int) -> dict:
+def _previous(out, steps: int, code: str) -> dict:
     """(scene, policy) -> the evaluations of an earlier table at `out` with the same steps and code."""
     if out is None or not pathlib.Path(out).exists():
         return {}
@@ -177,7 +177,7 @@ def _previous(out, steps: int) -> dict:
         data = json.loads(pathlib.Path(out).read_text())
     except (OSError, json.JSONDecodeError):
         return {}  # a damaged table is measured again, not trusted
-    if not isinstance(data, dict) or data.get("steps") != steps or data.get("code") != code_digest():
+    if not isinstance(data, dict) or data.get("steps") != steps or data.get("code") != code:
         return {}
     found = {}
     for scene, rows in data.get("results", {}).items():
