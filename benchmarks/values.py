@@ -1,22 +1,28 @@
 """The value probe: why an agent drives as it does, along reference episodes.
 
     python -m benchmarks.values (--policy PATH | --run FOLDER) [--scenario S] [--reference aware]
-        [--episodes 4] [--seed 0] [--difficulty 5] [--out benchmarks/results/values]
+        [--collisions [--search 256]] [--episodes 4] [--seed 0] [--difficulty 5]
+        [--out benchmarks/results/values]
 
-Rolls out the reference planner (default: the aware planner) for `--episodes` episodes of the
-agent's scene in JAX (deterministic, no auto-reset) and, at every step of them, asks the agent
+Rolls out the reference (default: the aware planner; `agent`: the probed agent itself, greedy, as
+it is evaluated) for `--episodes` episodes of the agent's scene in JAX (deterministic, no
+auto-reset); with `--collisions`, the first `--episodes` of `--search` episodes that end in a
+collision (where a claim fails, the episodes to look at). At every step it asks the agent
 for its return distribution (its quantiles) of a set of actions: each action's value under the
 agent's own measure (mean, q_1, CVaR, ...: its config's `value`) and under the mean, and the
 action it would choose. A DQN-family agent: every action of its 18-action trajectory grid. A
 SAC-family agent: its actor's action and the grid's six final speeds at the actor's lateral
-offset, valued by its twin critic (the lower one under its measure, as it trains). `--policy` reads
+offset, valued by its twin critic (the lower one under its measure, as it trains), and with them
+the temperature alpha and, per step, the actor's std (in its pre-tanh space). `--policy` reads
 an exported policy (DQN family: a policy file holds no critic); `--run` a training run's folder
 (`run.json` and `checkpoint.msgpack`, any agent; seed 0 of the run).
 
-Writes OUT/values-AGENT-SCENE.json (per episode and step: the ego's s and speed, the reference's
-action, the actions probed, both values of each, the agent's choice) and OUT/values-AGENT-SCENE.png
-(per episode: each action's value under the agent's measure and under the mean against time,
-coloured by the action's final speed, and the chosen speed beside the reference's).
+Writes OUT/values-AGENT-SCENE[-REFERENCE][-collisions].json (the reference's name where it is
+not aware; per episode: its index among the episodes rolled out, the step it collided at, and per
+step the ego's s and speed, the reference's action, the actions probed, both values of each, the
+agent's choice) and the same name .png (per episode: each action's value under the agent's
+measure and under the mean against time, coloured by the action's final speed, and the chosen
+speed beside the reference's).
 """
 from __future__ import annotations
 
@@ -42,10 +48,13 @@ from jaxocc.training.run import Run
 DEFAULT_OUT = pathlib.Path("benchmarks/results/values")
 
 
-def reference_episodes(env, params, reference: str, episodes: int, seed: int, steps: int):
-    """Observations (T, E, ...) the reference planner sees, with alive (T, E), s and v (T, E),
-    its actions (T, E, 2) and whether the step collided (T, E): one episode per env, no auto-reset."""
-    act = planners.for_env(reference, env, params)
+REFERENCES = tuple(planners.PLANNERS) + ("agent",)
+
+
+def reference_episodes(env, params, act, episodes: int, seed: int, steps: int):
+    """Observations (T, E, ...) the reference `act` (obs -> action (2,)) sees, with alive (T, E),
+    s and v (T, E), its actions (T, E, 2) and whether the step collided (T, E): one episode per
+    env, no auto-reset."""
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     obs, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
     step = jax.vmap(env.step_env, in_axes=(None, 0, 0, None))
@@ -61,10 +70,17 @@ def reference_episodes(env, params, reference: str, episodes: int, seed: int, st
 
 
 class Probed:
-    """An agent to probe: its name, scene, value measure and a probe(obs) function."""
+    """An agent to probe: its name, scene, value measure, a probe(obs) function and, for the SAC
+    family, `temperature` (alpha) and `spread(obs)` (the actor's std in its pre-tanh space, (B, 2))."""
 
-    def __init__(self, name, scenario, value, fn):
+    def __init__(self, name, scenario, value, fn, temperature=None, spread=None):
         self.name, self.scenario, self.value, self.fn = name, scenario, value, fn
+        self.temperature, self.spread = temperature, spread
+
+    def act(self, obs):
+        """The agent's own choice for one observation: the action (2,) it drives in evaluation."""
+        actions, _, _, chosen = self.fn(obs[None])
+        return actions[0, chosen[0]]
 
 
 def dqn_probe(agent: DQN, params):
@@ -121,6 +137,8 @@ def from_run(folder: pathlib.Path):
         fn = dqn_probe(run.agent, state.params)
     else:
         fn = sac_probe(run.agent, state, float(run.env_params.layout.road.speed_limit))
+        return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn, float(jnp.exp(state.log_alpha)),
+                      lambda obs: jnp.exp(run.agent.actor.apply(state.actor, obs)[1])), None
     return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn), None
 
 
@@ -150,14 +168,24 @@ def plot(result: dict, path: pathlib.Path) -> None:
         axes[2, j].plot(t, [row["v"] for row in ep["steps"]], label=f"{result['reference']}'s speed")
         axes[2, j].set_xlabel("step (s)")
         axes[2, j].set_ylabel("m/s")
-        axes[0, j].set_title(f"episode {j}" + (" (collision)" if ep["collision"] else ""))
+        axes[0, j].set_title(f"episode {ep.get('index', j)}"
+                             + (f" (collision at step {ep['collision_step']})" if ep["collision"] else ""))
     axes[0, 0].legend(loc="lower left", fontsize=7)
     axes[2, 0].legend(loc="lower left", fontsize=7)
-    fig.suptitle(f"{result['agent']} on {result['scenario']}: each action's value along the "
-                 f"{result['reference']} planner's episodes (colour: the action's final speed)")
+    who = "agent's own" if result["reference"] == "agent" else f"{result['reference']} planner's"
+    fig.suptitle(f"{result['agent']} on {result['scenario']}: each action's value along the {who} "
+                 + ("collision " if result.get("only_collisions") else "")
+                 + "episodes (colour: the action's final speed)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def output_stem(out: pathlib.Path, agent: str, scene: str, reference: str, collisions: bool) -> pathlib.Path:
+    """OUT/values-AGENT-SCENE[-REFERENCE][-collisions]: the aware reference keeps the plain name."""
+    parts = [f"values-{agent}-{scene}"] + ([reference] if reference != "aware" else []) \
+        + (["collisions"] if collisions else [])
+    return out / "-".join(parts)
 
 
 def main(argv=None):
@@ -166,7 +194,11 @@ def main(argv=None):
     source.add_argument("--policy", help="an exported DQN-family policy file")
     source.add_argument("--run", type=pathlib.Path, help="a training run's folder (run.json, checkpoint.msgpack)")
     parser.add_argument("--scenario", default=None, help="default: the agent's own scene")
-    parser.add_argument("--reference", default="aware", help=f"one of: {', '.join(planners.PLANNERS)}")
+    parser.add_argument("--reference", default="aware",
+                        help=f"who drives: one of {', '.join(REFERENCES)} (agent: the probed agent, greedy)")
+    parser.add_argument("--collisions", action="store_true",
+                        help="only episodes that end in a collision, the first --episodes of --search")
+    parser.add_argument("--search", type=int, default=256, help="episodes rolled out to find --collisions ones")
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--difficulty", type=int, default=5)
@@ -174,10 +206,12 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         check_writable(args.out)
-        if args.reference not in planners.PLANNERS:
-            raise ValueError(f"unknown reference {args.reference!r}; valid: {', '.join(planners.PLANNERS)}")
+        if args.reference not in REFERENCES:
+            raise ValueError(f"unknown reference {args.reference!r}; valid: {', '.join(REFERENCES)}")
         if args.episodes <= 0:
             raise ValueError(f"--episodes must be > 0, got {args.episodes}")
+        if args.collisions and args.search < args.episodes:
+            raise ValueError(f"--search ({args.search}) must be at least --episodes ({args.episodes})")
         agent, policy = from_policy(args.policy) if args.policy else from_run(args.run)
         scene = args.scenario or agent.scenario
         if scene not in SCENES:
@@ -190,30 +224,48 @@ def main(argv=None):
             policy.check_obs_shape(env.observation_space(params).shape)
     except (ValueError, PolicyFileError, CheckpointError) as e:
         parser.exit(2, f"error: {e}\n")
+    act = agent.act if args.reference == "agent" else planners.for_env(args.reference, env, params)
+    rolled = args.search if args.collisions else args.episodes
     obs, alive, s, v, ref_action, collided = jax.jit(reference_episodes, static_argnums=(0, 2, 3, 4, 5))(
-        env, params, args.reference, args.episodes, args.seed, int(params.max_steps))
+        env, params, act, rolled, args.seed, int(params.max_steps))
+    alive, s, v, collided, ref_action = (np.asarray(x) for x in (alive, s, v, collided, ref_action))
+    chosen_eps = np.flatnonzero(collided.any(axis=0))[:args.episodes] if args.collisions else np.arange(rolled)
+    obs = obs[:, chosen_eps]
     flat = obs.reshape((-1,) + obs.shape[2:])
     actions, measure, mean, chosen = (np.asarray(x).reshape(obs.shape[:2] + np.shape(x)[1:])
                                       for x in jax.jit(agent.fn)(flat))
-    alive, s, v, collided, ref_action = (np.asarray(x) for x in (alive, s, v, collided, ref_action))
+    spread = None if agent.spread is None else np.asarray(jax.jit(agent.spread)(flat)).reshape(obs.shape[:2] + (-1,))
     episodes = []
-    for e in range(args.episodes):
+    for j, e in enumerate(chosen_eps):
         steps = [{"t": t, "s": float(s[t, e]), "v": float(v[t, e]), "reference_action": ref_action[t, e].tolist(),
-                  "actions": actions[t, e].tolist(), "measure": measure[t, e].tolist(), "mean": mean[t, e].tolist(),
-                  "chosen": int(chosen[t, e])}
+                  "actions": actions[t, j].tolist(), "measure": measure[t, j].tolist(), "mean": mean[t, j].tolist(),
+                  "chosen": int(chosen[t, j]), **({} if spread is None else {"actor_std": spread[t, j].tolist()})}
                  for t in range(alive.shape[0]) if alive[t, e]]
-        episodes.append({"steps": steps, "length": len(steps), "collision": bool(collided[:, e].any())})
+        hit = np.flatnonzero(collided[:, e])
+        episodes.append({"index": int(e), "steps": steps, "length": len(steps), "collision": bool(hit.size),
+                         "collision_step": int(hit[0]) if hit.size else None})
     result = {"agent": agent.name, "source": str(args.policy or args.run), "scenario": scene, "value": agent.value,
-              "reference": args.reference, "difficulty": args.difficulty, "seed": args.seed, "episodes": episodes}
+              "reference": args.reference, "difficulty": args.difficulty, "seed": args.seed,
+              **({} if agent.temperature is None else {"alpha": agent.temperature}),
+              "rolled_out": rolled, "collided": int(collided.any(axis=0).sum()), "only_collisions": args.collisions,
+              "episodes": episodes}
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"values-{agent.name}-{scene}"
+    stem = output_stem(args.out, agent.name, scene, args.reference, args.collisions)
     atomic_write(stem.with_suffix(".json"), json.dumps(result))
-    plot(result, stem.with_suffix(".png"))
-    for j, ep in enumerate(episodes):
+    if agent.temperature is not None and episodes:
+        std = np.mean([row["actor_std"] for ep in episodes for row in ep["steps"]], axis=0)
+        print(f"the SAC temperature alpha = {agent.temperature:.4g}; the actor's std (pre-tanh, mean over "
+              f"the probed steps): speed {std[0]:.3f}, lateral {std[1]:.3f}")
+    if args.collisions:
+        print(f"{result['collided']} of {rolled} episodes ({args.reference} driving) ended in a collision")
+    if episodes:
+        plot(result, stem.with_suffix(".png"))
+    for ep in episodes:
         picks = [row["actions"][row["chosen"]][0] for row in ep["steps"]]
-        print(f"episode {j}: {len(ep['steps'])} steps, the agent's choice of v_f: "
+        crash = f", collided at step {ep['collision_step']}" if ep["collision"] else ""
+        print(f"episode {ep['index']}: {len(ep['steps'])} steps{crash}, the agent's choice of v_f: "
               + " ".join(f"{float(x):.0f}" for x in picks))
-    print(f"wrote {stem}.json and {stem}.png")
+    print(f"wrote {stem}.json" + (f" and {stem}.png" if episodes else " (no episode to plot)"))
     return result
 
 

@@ -70,13 +70,16 @@ def load_policy(policy: str, env, params) -> Callable:
     return jax.jit(lambda obs: act(obs[None])[0])
 
 
-def record(ep: Episode, rewards, speeds, accels, info: dict, sumo_collision=None) -> dict:
-    """The JSONL record of one finished episode."""
+def record(ep: Episode, rewards, speeds, accels, info: dict, sumo_collision=None, offsets=None) -> dict:
+    """The JSONL record of one finished episode (speeds m/s, accels m/s^2, offsets: the ego's
+    lateral offset from the lane centre, m, at the end of each step)."""
     out = {"name": ep.name, "policy": ep.policy, "policy_sha256": ep.digest, "scene": ep.scene, "difficulty": ep.difficulty,
            "seed": ep.seed, "episode": ep.episode, "return": float(np.sum(rewards)), "length": len(rewards),
            "collision": bool(info["collision"]), "success": bool(info["success"]),
            "truncated": bool(info["truncated"]), "rewards": [float(r) for r in rewards],
            "speeds": [float(v) for v in speeds], "accels": [float(a) for a in accels]}
+    if offsets is not None:
+        out["offsets"] = [float(x) for x in offsets]
     if sumo_collision is not None:
         out["sumo_collision"] = bool(sumo_collision)
     return out
@@ -85,16 +88,17 @@ def record(ep: Episode, rewards, speeds, accels, info: dict, sumo_collision=None
 def run_sumo_episode(env, act, ep: Episode) -> dict:
     """Drive one episode of `act` in SumoEnv `env`; its record."""
     obs, _ = env.reset(seed=sumo_seed(ep.seed, ep.episode), key=episode_key(ep.seed, ep.episode))
-    rewards, speeds, accels, sumo_collision = [], [], [], False
+    rewards, speeds, accels, offsets, sumo_collision = [], [], [], [], False
     while True:
         action = np.asarray(jax.device_get(act(obs)))
         obs, r, terminated, truncated, info = env.step(action)
         rewards.append(r)
         speeds.append(info["speed"])
         accels.append(info["accel"])
+        offsets.append(info["lateral_offset"])
         sumo_collision |= info["sumo_collision"]
         if terminated or truncated:
-            return record(ep, rewards, speeds, accels, info, sumo_collision)
+            return record(ep, rewards, speeds, accels, info, sumo_collision, offsets)
 
 
 def jax_episodes(episodes: list, policy: str | None = None) -> list:
@@ -107,7 +111,7 @@ def jax_episodes(episodes: list, policy: str | None = None) -> list:
     act = load_policy(policy or first.policy, env, params)
     keys = jnp.stack([episode_key(e.seed, e.episode) for e in episodes])
     # Each env's first episode is the episode reset from its key; max_steps steps hold it whole.
-    recorder = rollout.fields("speed", "accel", "collision", "success")
+    recorder = rollout.fields("speed", "accel", "lateral_offset", "collision", "success")
     run = jax.jit(lambda k: rollout.rollout(env, params, lambda obs, _: jax.vmap(act)(obs), k,
                                             jax.random.PRNGKey(0), int(params.max_steps), recorder)[1])
     logs = jax.device_get(run(keys))
@@ -115,7 +119,8 @@ def jax_episodes(episodes: list, policy: str | None = None) -> list:
     for i, ep in enumerate(episodes):
         n = int(np.argmax(logs["done"][:, i])) + 1
         last = {k: logs[k][n - 1, i] for k in ("collision", "success", "truncated")}
-        out.append(record(ep, logs["reward"][:n, i], logs["speed"][:n, i], logs["accel"][:n, i], last))
+        out.append(record(ep, logs["reward"][:n, i], logs["speed"][:n, i], logs["accel"][:n, i], last,
+                          offsets=logs["lateral_offset"][:n, i]))
     return out
 
 

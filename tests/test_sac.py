@@ -149,3 +149,19 @@ def test_bad_sac_config():
         sac.SAC(agents.config("sac"), (1.0,), (0.0,))
     with pytest.raises(ValueError, match="agent 'cqr-sac-tau' has target='tau'"):
         agents.config("cqr-sac-tau", target="pi")
+
+
+def test_target_entropy_is_a_setting_per_action_dimension():
+    """The temperature's target entropy: -|A| by default, target_entropy_per_dim x |A| when set,
+    and it is what the temperature loss pushes log pi towards."""
+    low, high = (-6.0, -1.5), (15.0, 1.5)
+    assert sac.SAC(agents.config("cqr-sac-pi"), low, high).target_entropy == -2.0
+    agent = sac.SAC(agents.config("cqr-sac-pi", target_entropy_per_dim=-3.0), low, high)
+    assert agent.target_entropy == -6.0
+    # log pi above -target (entropy below target) raises alpha: the loss falls as log_alpha grows.
+    grad = jax.grad(losses.sac_temperature_loss)(jnp.float32(0.0), jnp.full((8,), 7.0), agent.target_entropy)
+    assert float(grad) < 0.0
+    grad = jax.grad(losses.sac_temperature_loss)(jnp.float32(0.0), jnp.full((8,), 5.0), agent.target_entropy)
+    assert float(grad) > 0.0
+    with pytest.raises(ValueError, match="target_entropy_per_dim must be a finite number"):
+        agents.config("qr-sac", target_entropy_per_dim=float("nan"))

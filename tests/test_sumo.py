@@ -308,6 +308,8 @@ def test_sumo_and_jax_episodes_of_the_aware_planner_agree_on_the_curve(cache, tm
     for a, b in zip(sumo, jax_recs):
         assert (a["collision"], a["success"], a["length"]) == (b["collision"], b["success"], b["length"])
         np.testing.assert_allclose(a["speeds"], b["speeds"], atol=1e-3)
+        assert len(a["offsets"]) == len(b["offsets"]) == a["length"]  # the ego's lateral offsets, m
+        np.testing.assert_allclose(a["offsets"], b["offsets"], atol=1e-3)
         assert a["sumo_collision"] == a["collision"]
 
 

@@ -29,6 +29,25 @@ def test_the_probe_writes_every_action_s_values_and_the_choice(tmp_path):
     assert result["episodes"][0]["steps"][0]["t"] == 0
 
 
+def test_the_agent_drives_its_own_episodes_and_collisions_are_picked_out(tmp_path):
+    """--reference agent: the reference's action at every step is the agent's own choice;
+    --collisions: only episodes that end in a collision, at their last step."""
+    result = values.main(["--policy", SHIPPED.format("cqr-dqn-pi"), "--reference", "agent", "--episodes", "2",
+                          "--out", str(tmp_path)])
+    assert result["reference"] == "agent" and (tmp_path / "values-cqr-dqn-pi-pedestrian_crossing-agent.json").exists()
+    for ep in result["episodes"]:
+        for row in ep["steps"]:
+            np.testing.assert_allclose(row["reference_action"], row["actions"][row["chosen"]], atol=1e-6)
+    curve = "checkpoints/one-update/curved_road/cqr-dqn-tau/seed0/policy-seed0.msgpack"  # 32% collisions
+    result = values.main(["--policy", curve, "--reference", "agent", "--collisions", "--search", "32",
+                          "--episodes", "2", "--out", str(tmp_path)])
+    assert result["only_collisions"] and result["rolled_out"] == 32 and 2 <= result["collided"] <= 32
+    assert len(result["episodes"]) == 2 and result["episodes"][0]["index"] < result["episodes"][1]["index"]
+    for ep in result["episodes"]:
+        assert ep["collision"] and ep["collision_step"] == ep["steps"][-1]["t"] == ep["length"] - 1
+    assert (tmp_path / "values-cqr-dqn-tau-curved_road-agent-collisions.png").stat().st_size > 10_000
+
+
 def test_bad_input_exits_2(tmp_path):
     def run(*args):
         return subprocess.run([sys.executable, "-m", "benchmarks.values", *args, "--out", str(tmp_path)],
@@ -38,7 +57,9 @@ def test_bad_input_exits_2(tmp_path):
     done = run("--policy", SHIPPED.format("dqn"), "--scenario", "curved_road")
     assert done.returncode == 2 and "trained on 'pedestrian_crossing'" in done.stderr
     done = run("--policy", SHIPPED.format("dqn"), "--reference", "ppo")
-    assert done.returncode == 2 and "valid: fixed, naive, aware" in done.stderr
+    assert done.returncode == 2 and "valid: fixed, naive, aware, agent" in done.stderr
+    done = run("--policy", SHIPPED.format("dqn"), "--collisions", "--search", "2", "--episodes", "4")
+    assert done.returncode == 2 and "--search (2) must be at least --episodes (4)" in done.stderr
     junk = tmp_path / "junk.msgpack"
     junk.write_bytes(b"\x00nope")
     done = run("--policy", str(junk))
@@ -53,9 +74,10 @@ def test_a_sac_run_is_probed_through_its_checkpoint(tmp_path):
     subprocess.run([sys.executable, "-m", "jaxocc.train", "--agent", "cqr-sac-pi", "--scenario", "curved_road",
                     "--steps", "500", "--set", "num_envs=2", "--out", str(run), "--no-progress"], check=True)
     result = values.main(["--run", str(run), "--episodes", "1", "--out", str(tmp_path / "v")])
-    assert result["agent"] == "cqr-sac-pi" and result["value"] == "q1"
+    assert result["agent"] == "cqr-sac-pi" and result["value"] == "q1" and result["alpha"] > 0
     for row in result["episodes"][0]["steps"]:
         actions = np.asarray(row["actions"])
         assert actions.shape == (7, 2) and row["chosen"] == 0  # the actor's action, then 6 speeds
         np.testing.assert_allclose(actions[1:, 1], actions[0, 1], atol=1e-5)  # at the actor's offset
         assert np.all(np.asarray(row["measure"]) <= np.asarray(row["mean"]) + 1e-3)
+        assert len(row["actor_std"]) == 2 and min(row["actor_std"]) > 0

@@ -13,8 +13,8 @@ ranges (low, high); the critic is a pair of quantile critics Z_1, Z_2 (obs, a) -
   the entropy enters only the actor loss (alpha is still tuned to the target entropy).
 
 With n_quantiles = 1 the agent is plain SAC: twin Q-values, their minimum and the squared loss.
-The temperature alpha is tuned automatically to the target entropy -|A| (log pi is measured in
-the squashed [-1, 1] space). Target critics follow by Polyak averaging. Before `warmup_steps`
+The temperature alpha is tuned automatically to the target entropy `target_entropy_per_dim` x |A|
+(default -|A|; log pi is measured in the squashed [-1, 1] space). Target critics follow by Polyak averaging. Before `warmup_steps`
 env steps actions are uniform in [-1, 1]^A.
 """
 from __future__ import annotations
@@ -42,6 +42,7 @@ class SACConfig:
     kappa: float = struct.field(pytree_node=False, default=1.0)
     polyak: float = struct.field(pytree_node=False, default=0.005)  # target critic step
     init_alpha: float = struct.field(pytree_node=False, default=0.1)
+    target_entropy_per_dim: float = struct.field(pytree_node=False, default=-1.0)  # target entropy / |A|
     warmup_steps: int = struct.field(pytree_node=False, default=5_000)  # env steps of uniform actions
     features: int = struct.field(pytree_node=False, default=256)
     max_grad_norm: float = struct.field(pytree_node=False, default=10.0)
@@ -51,6 +52,8 @@ class SACConfig:
         for name in ("features", "init_alpha", "lr"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not -1e3 < self.target_entropy_per_dim < 1e3:
+            raise ValueError(f"target_entropy_per_dim must be a finite number, got {self.target_entropy_per_dim}")
         if self.warmup_steps < 0:
             raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
         if not 0.0 < self.polyak <= 1.0:
@@ -87,7 +90,7 @@ class SAC:
         if self.low.shape != self.high.shape or self.low.ndim != 1 or not bool(jnp.all(self.high > self.low)):
             raise ValueError(f"action bounds must be vectors with high > low, got {low} and {high}")
         self.action_dim = int(self.low.shape[0])
-        self.target_entropy = -float(self.action_dim)
+        self.target_entropy = cfg.target_entropy_per_dim * self.action_dim
         self.actor = GaussianActor(self.action_dim, cfg.features)
         self.critic = TwinQuantileCritic(cfg.n_quantiles, cfg.features)
         clip = optax.clip_by_global_norm(cfg.max_grad_norm)

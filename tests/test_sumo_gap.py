@@ -1,0 +1,73 @@
+"""benchmarks.sumo_gap on real eval_sumo records (the committed main-job episodes): the paired
+episodes that end differently, classed by the ego's drive; bad input refused."""
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from benchmarks import sumo_gap
+
+RECORDS = "benchmarks/results/sumo_one_update/episodes.jsonl"
+TABLE = "benchmarks/results/sumo_one_update/table1_sumo.json"
+
+
+def test_the_fixed_planner_s_mismatches_are_all_the_same_drive(tmp_path):
+    """The fixed planner drives the same whatever it sees, so every episode that ends differently
+    is a pedestrian's walk; the counts match eval_sumo's own paired agreement."""
+    [row] = sumo_gap.main(["--records", RECORDS, "--names", "fixed", "--scenes", "pedestrian_crossing",
+                           "--out", str(tmp_path / "gap.json")])
+    per_seed = json.loads(open(TABLE).read())["table"]["pedestrian_crossing"]["fixed"]["per_seed"][0]
+    assert row["episodes"] == per_seed["episodes"] == 100
+    assert row["sumo_collisions"] == round(per_seed["sumo"]["collision_pct"])
+    assert row["jax_collisions"] == round(per_seed["jax"]["collision_pct"])
+    assert 100 - len(row["mismatches"]) == round(per_seed["agreement"]["same_outcome_pct"])
+    assert row["sumo_only"] + row["jax_only"] == len(row["mismatches"]) > 0
+    assert row["sumo_collisions"] == row["both_collided"] + row["sumo_only"]
+    assert row["same_drive"] == len(row["mismatches"]) and row["drove_apart"] == 0
+    for d in row["mismatches"]:
+        assert d["apart_at_step"] is None and not d["offsets_compared"]  # these records predate offsets
+        assert d["sumo_length"] != d["jax_length"]
+    assert json.loads((tmp_path / "gap.json").read_text())["groups"] == [row]
+
+
+def test_compare_classes_a_drive_by_speed_and_offset():
+    def rec(collision, speeds, offsets):
+        return {"episode": 3, "collision": collision, "length": len(speeds), "speeds": speeds, "offsets": offsets}
+    assert sumo_gap.compare(rec(False, [10, 10], [0, 0]), rec(False, [10, 9], [0, 1])) is None  # same outcome
+    d = sumo_gap.compare(rec(True, [10, 10], [0, 0]), rec(False, [10, 10, 10], [0, 0, 0]))
+    assert d["collided_in"] == "sumo" and d["kind"] == "same drive" and d["offsets_compared"]
+    d = sumo_gap.compare(rec(True, [10, 10, 10], [0, 0, 0]), rec(False, [10, 10, 10], [0, 0.5, 0.5]))
+    assert d["kind"] == "drove apart" and d["apart_at_step"] == 1  # same speeds, a lateral move
+    d = sumo_gap.compare(rec(False, [10, 10, 7], [0, 0, 0]), rec(True, [10, 8], [0, 0]))
+    assert d["collided_in"] == "jax" and d["apart_at_step"] == 1
+
+
+def test_a_changed_policy_file_is_skipped_not_replayed(tmp_path):
+    policy = tmp_path / "policy.msgpack"
+    shutil.copy("checkpoints/one-update/pedestrian_crossing/cqr-dqn-pi/seed0/policy-seed0.msgpack", policy)
+    lines = [json.loads(line) for line in open(RECORDS)]
+    mine = [dict(r, policy=str(policy)) for r in lines if r["name"] == "cqr-dqn-pi"
+            and r["scene"] == "pedestrian_crossing"][:3]
+    records = tmp_path / "episodes.jsonl"
+    records.write_text("".join(json.dumps(r) + "\n" for r in mine))
+    [row] = sumo_gap.main(["--records", str(records)])
+    assert "skipped" not in row and row["episodes"] == 3 and row["sumo_collisions"] == 0
+    policy.write_bytes(policy.read_bytes() + b"\x00")
+    [row] = sumo_gap.main(["--records", str(records)])
+    assert "has changed since these SUMO episodes" in row["skipped"]
+    policy.unlink()
+    [row] = sumo_gap.main(["--records", str(records)])
+    assert "is missing" in row["skipped"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--records", "nowhere/episodes.jsonl"], "run python -m benchmarks.eval_sumo first"),
+    (["--records", RECORDS, "--scenes", "roundabout"], "valid scenes: pedestrian_crossing, curved_road"),
+    (["--records", RECORDS, "--names", "ppo"], "no episodes in"),
+])
+def test_bad_input_exits_2(args, message, tmp_path):
+    done = subprocess.run([sys.executable, "-m", "benchmarks.sumo_gap", *args, "--out", str(tmp_path / "g.json")],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and message in done.stderr
