@@ -142,6 +142,32 @@ def test_tau_target_has_no_entropy_term_and_uses_the_stored_action():
             assert abs(float(got) - float(want)) > 1e-3
 
 
+def test_the_mean_pi_action_bootstraps_the_actor_s_deterministic_action_without_entropy():
+    """pi_action='mean': the target is r + gamma Z(s', tanh(mean(s'))), hand-built here, the same
+    for any key (nothing is sampled) and independent of alpha."""
+    env, params = Reach(), ReachParams()
+    obs = jnp.array([[0.5], [-0.2]])
+    batch = {"obs": obs, "next_obs": obs * 0.5, "action": jnp.array([[0.7], [-0.3]]),
+             "reward": jnp.array([1.0, -1.0]), "terminated": jnp.array([False, True])}
+    agent = agents.make("cqr-sac-pi", env, params, n_quantiles=4, features=8, init_alpha=5.0, pi_action="mean")
+    state = agent.init(jax.random.PRNGKey(0), obs)
+    a_next = jnp.tanh(agent.actor.apply(state.actor, batch["next_obs"])[0])
+    z_next = agent.critic.apply(state.target_critic, batch["next_obs"], a_next)
+    tgt = losses.td_target(batch["reward"], 0.95, batch["terminated"], losses.lower_critic(z_next, "q1"))
+    z = agent.critic.apply(state.critic, obs, batch["action"])
+    want = sum(jnp.mean(jax.vmap(losses.quantile_huber_loss)(z[i], tgt)) for i in range(2))
+    for key in (1, 2):
+        got = agent.critic_loss(state.critic, state, batch, jax.random.PRNGKey(key))
+        np.testing.assert_allclose(float(got), float(want), rtol=1e-5)
+    hot = state._replace(log_alpha=jnp.log(jnp.float32(50.0)))
+    np.testing.assert_allclose(float(agent.critic_loss(state.critic, hot, batch, jax.random.PRNGKey(1))),
+                               float(want), rtol=1e-5)
+    with pytest.raises(ValueError, match="valid: sampled, mean"):
+        agents.config("cqr-sac-pi", pi_action="mode")
+    with pytest.raises(ValueError, match="needs the pi target"):
+        agents.config("cqr-sac-tau", pi_action="mean")
+
+
 def test_bad_sac_config():
     with pytest.raises(ValueError, match="polyak"):
         agents.config("qr-sac", polyak=0.0)

@@ -11,6 +11,10 @@ ranges (low, high); the critic is a pair of quantile critics Z_1, Z_2 (obs, a) -
   a' ~ pi(s'); "tau" evaluates the trajectory, r + gamma Z(s', a) with the same action a. The tau
   target samples no action at s', so it has no entropy term: its critic is not a soft value, and
   the entropy enters only the actor loss (alpha is still tuned to the target entropy).
+- `pi_action` (pi target only): "sampled", the paper's a' ~ pi(s') above; or "mean", a variant
+  shown beside it: a' = the actor's deterministic action tanh(mean(s')), the one evaluation
+  drives, and no entropy term, so the critic values the deterministic policy (not a soft value,
+  as with the tau target) and its quantiles hold no sampling noise of the actor's.
 
 With n_quantiles = 1 the agent is plain SAC: twin Q-values, their minimum and the squared loss.
 The temperature alpha is tuned automatically to the target entropy `target_entropy_per_dim` x |A|
@@ -36,6 +40,7 @@ class SACConfig:
 
     value: str = struct.field(pytree_node=False, default="mean")
     target: str = struct.field(pytree_node=False, default="pi")
+    pi_action: str = struct.field(pytree_node=False, default="sampled")  # or "mean" (see the module doc)
     n_quantiles: int = struct.field(pytree_node=False, default=32)
     gamma: float = struct.field(pytree_node=False, default=0.95)
     lr: float = struct.field(pytree_node=False, default=3e-4)  # actor, critics and temperature
@@ -52,6 +57,10 @@ class SACConfig:
         for name in ("features", "init_alpha", "lr"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.pi_action not in ("sampled", "mean"):
+            raise ValueError(f"unknown pi_action {self.pi_action!r}; valid: sampled, mean")
+        if self.pi_action == "mean" and self.target != "pi":
+            raise ValueError("pi_action='mean' needs the pi target (the tau target bootstraps the stored action)")
         if not -1e3 < self.target_entropy_per_dim < 1e3:
             raise ValueError(f"target_entropy_per_dim must be a finite number, got {self.target_entropy_per_dim}")
         if self.warmup_steps < 0:
@@ -129,7 +138,10 @@ class SAC:
     def critic_loss(self, critic_params, state: SACState, batch, key):
         cfg = self.cfg
         alpha = jnp.exp(state.log_alpha)
-        if cfg.target == "pi":
+        if cfg.target == "pi" and cfg.pi_action == "mean":  # the deterministic policy, no entropy term
+            a_next = jnp.tanh(self.actor.apply(state.actor, batch["next_obs"])[0])
+            next_z = losses.lower_critic(self.critic.apply(state.target_critic, batch["next_obs"], a_next), cfg.value)
+        elif cfg.target == "pi":
             a_next, log_pi_next = squashed_sample(*self.actor.apply(state.actor, batch["next_obs"]), key)
             next_z = losses.lower_critic(self.critic.apply(state.target_critic, batch["next_obs"], a_next), cfg.value)
             next_z = losses.soft_next_value(next_z, alpha, log_pi_next)
