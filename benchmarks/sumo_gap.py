@@ -31,7 +31,7 @@ from jaxocc.agents.planners import PLANNERS
 from jaxocc.evaluation.table import file_digest
 from jaxocc.files import atomic_write, check_writable
 from jaxocc.sim.scenes import SCENES
-from sumo_bridge.evaluation import Episode, jax_episodes, read_records
+from sumo_bridge.evaluation import Episode, jax_episodes, read_records, record_key
 
 
 DEFAULT_RECORDS = pathlib.Path("benchmarks/results/sumo/episodes.jsonl")
@@ -48,14 +48,15 @@ def compare(sumo: dict, jax: dict) -> dict | None:
     crash = min(sumo["length"] if sumo["collision"] else np.inf, jax["length"] if jax["collision"] else np.inf)
     n = int(min(crash, len(sumo["speeds"]), len(jax["speeds"])))
     differ = np.abs(np.subtract(sumo["speeds"][:n], jax["speeds"][:n])) > SPEED_TOL
-    if "offsets" in sumo and "offsets" in jax:
+    offsets = "offsets" in sumo and "offsets" in jax
+    if offsets:
         differ |= np.abs(np.subtract(sumo["offsets"][:n], jax["offsets"][:n])) > OFFSET_TOL
     apart = np.flatnonzero(differ)
     first = int(apart[0]) if apart.size else None
     return {"episode": sumo["episode"], "collided_in": "sumo" if sumo["collision"] else "jax",
             "sumo_length": sumo["length"], "jax_length": jax["length"],
             "kind": "same drive" if first is None else "drove apart", "apart_at_step": first,
-            "offsets_compared": "offsets" in sumo and "offsets" in jax,
+            "offsets_compared": offsets,
             **{f"{side}_{k}": [round(x, 2) for x in rec[k]] for side, rec in (("sumo", sumo), ("jax", jax))
                for k in ("speeds", "offsets") if k in rec}}
 
@@ -66,7 +67,7 @@ def groups(records: list, names=None, scenes=None) -> dict:
     for r in records:
         if (names and r["name"] not in names) or (scenes and r["scene"] not in scenes):
             continue
-        out[(r["name"], r["policy"], r.get("policy_sha256", ""), r["scene"], r["difficulty"], r["seed"])].append(r)
+        out[record_key(r)[:-1]].append(r)  # the key without the episode
     return {k: sorted(v, key=lambda r: r["episode"]) for k, v in sorted(out.items())}
 
 
@@ -135,10 +136,10 @@ def main(argv=None):
               f"(same drive {row['same_drive']}, drove apart {row['drove_apart']})")
         for d in row["mismatches"]:
             where = "same drive" if d["apart_at_step"] is None else f"drove apart at step {d['apart_at_step']}"
-            k = d["apart_at_step"] if d["apart_at_step"] is not None else min(d["sumo_length"], d["jax_length"]) - 1
-            lo = max(0, k - 1)
-            trace = "; ".join(f"{k} SUMO {d[f'sumo_{k}'][lo:k_ + 3]}, JAX {d[f'jax_{k}'][lo:k_ + 3]}"
-                              for k, k_ in (("speeds", k), ("offsets", k)) if f"sumo_{k}" in d and f"jax_{k}" in d)
+            step = d["apart_at_step"] if d["apart_at_step"] is not None else min(d["sumo_length"], d["jax_length"]) - 1
+            lo = max(0, step - 1)
+            trace = "; ".join(f"{k} SUMO {d[f'sumo_{k}'][lo:step + 3]}, JAX {d[f'jax_{k}'][lo:step + 3]}"
+                              for k in ("speeds", "offsets") if f"sumo_{k}" in d and f"jax_{k}" in d)
             print(f"  episode {d['episode']}: collided in {d['collided_in']} only ({where}); from step {lo}: {trace}")
     print(f"wrote {out}")
     return rows

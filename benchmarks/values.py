@@ -70,17 +70,18 @@ def reference_episodes(env, params, act, episodes: int, seed: int, steps: int):
 
 
 class Probed:
-    """An agent to probe: its name, scene, value measure, a probe(obs) function and, for the SAC
-    family, `temperature` (alpha) and `spread(obs)` (the actor's std in its pre-tanh space, (B, 2))."""
+    """An agent to probe: its name, scene, value measure, a probe(obs) function, the params of its
+    `model.act` and, for the SAC family, `temperature` (alpha) and `spread(obs)` (the actor's std in
+    its pre-tanh space, (B, 2))."""
 
-    def __init__(self, name, scenario, value, fn, temperature=None, spread=None):
+    def __init__(self, name, scenario, value, fn, model, params, temperature=None, spread=None):
         self.name, self.scenario, self.value, self.fn = name, scenario, value, fn
+        self.model, self.params = model, params
         self.temperature, self.spread = temperature, spread
 
     def act(self, obs):
         """The agent's own choice for one observation: the action (2,) it drives in evaluation."""
-        actions, _, _, chosen = self.fn(obs[None])
-        return actions[0, chosen[0]]
+        return self.model.act(self.params, obs[None])[0]
 
 
 def dqn_probe(agent: DQN, params):
@@ -120,7 +121,8 @@ def from_policy(path):
     if not isinstance(policy.model, DQN):
         raise ValueError(f"{path} is a {policy.agent!r} policy: the SAC family's files hold the actor only, "
                          "so there is no critic to probe; pass its training run's folder with --run")
-    return Probed(policy.agent, policy.scenario, policy.config.value, dqn_probe(policy.model, policy.params)), policy
+    return Probed(policy.agent, policy.scenario, policy.config.value, dqn_probe(policy.model, policy.params),
+                  policy.model, policy.params), policy
 
 
 def from_run(folder: pathlib.Path):
@@ -137,9 +139,10 @@ def from_run(folder: pathlib.Path):
         fn = dqn_probe(run.agent, state.params)
     else:
         fn = sac_probe(run.agent, state, float(run.env_params.layout.road.speed_limit))
-        return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn, float(jnp.exp(state.log_alpha)),
+        return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn, run.agent, run.agent.policy_params(state),
+                      float(jnp.exp(state.log_alpha)),
                       lambda obs: jnp.exp(run.agent.actor.apply(state.actor, obs)[1])), None
-    return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn), None
+    return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn, run.agent, run.agent.policy_params(state)), None
 
 
 def plot(result: dict, path: pathlib.Path) -> None:

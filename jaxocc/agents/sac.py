@@ -138,13 +138,15 @@ class SAC:
     def critic_loss(self, critic_params, state: SACState, batch, key):
         cfg = self.cfg
         alpha = jnp.exp(state.log_alpha)
-        if cfg.target == "pi" and cfg.pi_action == "mean":  # the deterministic policy, no entropy term
-            a_next = jnp.tanh(self.actor.apply(state.actor, batch["next_obs"])[0])
+        if cfg.target == "pi":
+            mean, log_std = self.actor.apply(state.actor, batch["next_obs"])
+            if cfg.pi_action == "mean":  # the deterministic policy, no entropy term
+                a_next = jnp.tanh(mean)
+            else:
+                a_next, log_pi_next = squashed_sample(mean, log_std, key)
             next_z = losses.lower_critic(self.critic.apply(state.target_critic, batch["next_obs"], a_next), cfg.value)
-        elif cfg.target == "pi":
-            a_next, log_pi_next = squashed_sample(*self.actor.apply(state.actor, batch["next_obs"]), key)
-            next_z = losses.lower_critic(self.critic.apply(state.target_critic, batch["next_obs"], a_next), cfg.value)
-            next_z = losses.soft_next_value(next_z, alpha, log_pi_next)
+            if cfg.pi_action == "sampled":
+                next_z = losses.soft_next_value(next_z, alpha, log_pi_next)
         else:  # tau: the same action at s', no entropy term
             next_z = losses.lower_critic(
                 self.critic.apply(state.target_critic, batch["next_obs"], batch["action"]), cfg.value)
