@@ -149,10 +149,8 @@ def evaluated(seed, policy: str, eps: list, by_key: dict) -> dict:
 
 
 def summary_over_seeds(per_seed: list) -> dict:
-    """A row's SUMO and JAX summaries: over seeds where there are two or more, else the one's."""
-    if len(per_seed) == 1:
-        return {"sumo": per_seed[0]["sumo"], "jax": per_seed[0]["jax"]}
-    return {side: metrics.over_seeds([p[side] for p in per_seed]) for side in ("sumo", "jax")}
+    """A row's SUMO and JAX summaries (`metrics.seed_summary` of each side)."""
+    return {side: metrics.seed_summary([p[side] for p in per_seed]) for side in ("sumo", "jax")}
 
 
 def main(argv=None):

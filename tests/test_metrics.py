@@ -51,6 +51,9 @@ def test_over_seeds():
     assert out["collision_pct_seeds_ci95"] == pytest.approx((a["collision_pct"],) * 2)  # equal seeds
     assert out["episodes"] == 6 and out["seeds"] == 2
     assert all(math.isnan(v) for v in metrics.over_seeds([a])["r_bar_seeds_ci95"])  # one seed: no interval
+    assert metrics.seed_summary([a, b]) == out
+    one = metrics.seed_summary([a])  # a table row of one seed: its own summary, a copy
+    assert one == a and one is not a and "r_bar_seeds_ci95" not in one
 
 
 def test_bootstrap_ci_of_three_seeds_is_seeded_and_inside_their_range():

@@ -57,7 +57,7 @@ def evaluate(policy: str, scenario: str, steps: int = 10_000, seeds: int = 1, nu
     for i in range(seeds):
         log = evaluation_log(act, env, env_params, steps, num_envs, jax.random.PRNGKey(seed + i))
         result["per_seed"].append(metrics.summarise(log))
-        result["summary"] = metrics.over_seeds(result["per_seed"]) if seeds > 1 else result["per_seed"][0]
+        result["summary"] = metrics.seed_summary(result["per_seed"])
         if out is not None:
             atomic_write(out, json.dumps(result, indent=2))
     return result

@@ -12,7 +12,8 @@ is left out of the episode metrics, and its steps still count for v_bar and a5.
 - a5: 5th percentile of the per-step acceleration (m/s^2), over all steps.
 
 Over seeds (`over_seeds`): the mean of each metric and its 95% stratified-bootstrap interval
-(`rliable`), the interval the study's tables report.
+(`rliable`), the interval the study's tables report (`seed_summary`: a row of one seed is that
+seed's own summary).
 """
 from __future__ import annotations
 
@@ -113,3 +114,9 @@ def over_seeds(per_seed: list[dict]) -> dict:
     out["steps"] = sum(s["steps"] for s in per_seed)
     out["seeds"] = len(per_seed)
     return out
+
+
+def seed_summary(per_seed: list[dict]) -> dict:
+    """A row of a table: `over_seeds` for two or more seeds' summaries; for one seed, a copy of
+    its own summary (whose intervals are over its episodes)."""
+    return over_seeds(per_seed) if len(per_seed) > 1 else dict(per_seed[0])

@@ -154,7 +154,7 @@ def evaluate_all(checkpoints=DEFAULT_CHECKPOINTS, steps: int = 10_000, seeds="al
                     path = str(policy_path(checkpoints, scene, name, k))
                     per_seed[str(k)] = run(path, scene, file_digest(path))
                     _write(out, steps, code, results)
-                s = metrics.over_seeds(list(per_seed.values())) if len(ks) > 1 else dict(per_seed[str(ks[0])])
+                s = metrics.seed_summary(list(per_seed.values()))
                 results[scene][name]["summary"] = s
             log(f"{scene:20s} {name:12s} r_bar {s['r_bar']:7.2f}  coll {s['collision_pct']:6.2f}%  "
                 f"v_bar {s['v_bar']:5.2f}  a5 {s['a5']:6.2f}  "
