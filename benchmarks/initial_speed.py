@@ -1,0 +1,101 @@
+"""Collision rate by the ego's initial speed: where in the scene's start states a policy fails.
+
+    python -m benchmarks.initial_speed --scenario curved_road --policies aware PATH ...
+        [--episodes 512] [--bins 8.5 10 12 14 15.5 17] [--difficulty 5] [--seed 7] [--out FILE]
+
+Each policy drives the same `--episodes` episodes (one reset key each, from `--seed`), with
+deterministic actions, from reset to its end (a collision, the time limit or the road's end, at
+most the params' `max_steps`). The episodes are binned by the ego's initial speed (m/s, drawn
+from the scene's `speed0_range`; `--bins` are the bin edges, default five bins over that range)
+and each bin's collision rate is printed and written to --out (JSON, default
+benchmarks/results/initial_speed_SCENARIO.json), rewritten after each policy.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+
+import jax
+import numpy as np
+
+from jaxocc.agents.policies import policy_for
+from jaxocc.evaluation.metrics import wilson_ci
+from jaxocc.files import atomic_write, check_writable
+from jaxocc.sim.env import make
+from jaxocc.sim.scenes import SCENES
+
+
+def episodes(act, env, params, keys):
+    """(initial speed (E,) m/s, collided (E,) bool) of one episode per reset key, act(obs) driving."""
+
+    def episode(key):
+        k_reset, k_run = jax.random.split(key)
+        obs, state = env.reset(k_reset, params)
+
+        def step(carry, k):
+            obs, state, alive, collided = carry
+            obs, state, _, done, info = env.step_env(k, state, act(obs), params)
+            return (obs, state, alive & ~done, collided | (alive & info["collision"])), None
+
+        init = (obs, state, jax.numpy.bool_(True), jax.numpy.bool_(False))
+        (_, _, _, collided), _ = jax.lax.scan(step, init, jax.random.split(k_run, params.max_steps))
+        return state.ego.v, collided
+
+    return jax.device_get(jax.jit(jax.vmap(episode))(keys))
+
+
+def by_bin(v0, collided, edges) -> list[dict]:
+    """Per bin [edges[i], edges[i+1]) (the last one closed): episodes, collisions, % and its 95%
+    Wilson interval."""
+    rows = []
+    for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+        inside = (v0 >= lo) & ((v0 < hi) if i < len(edges) - 2 else (v0 <= hi))
+        n, k = int(inside.sum()), int(collided[inside].sum())
+        rows.append({"v0": [float(lo), float(hi)], "episodes": n, "collisions": k,
+                     "collision_pct": 100.0 * k / n if n else float("nan"), "collision_pct_ci95": list(wilson_ci(k, n))})
+    return rows
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", required=True, help=f"of: {', '.join(SCENES)}")
+    parser.add_argument("--policies", nargs="+", required=True, help="planner names or exported policy files")
+    parser.add_argument("--episodes", type=int, default=512)
+    parser.add_argument("--bins", type=float, nargs="+", default=None, help="bin edges (m/s), increasing")
+    parser.add_argument("--difficulty", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--out", type=pathlib.Path, default=None)
+    args = parser.parse_args(argv)
+    try:
+        if args.scenario not in SCENES:
+            raise ValueError(f"unknown scenario {args.scenario!r}; valid scenarios: {', '.join(SCENES)}")
+        if args.episodes <= 0:
+            raise ValueError(f"--episodes must be > 0, got {args.episodes}")
+        env = make(args.scenario)
+        params = env.make_params(difficulty=args.difficulty)
+        lo, hi = env.layout.ego.speed0_range
+        edges = np.asarray(args.bins if args.bins is not None else np.linspace(lo, hi, 6), np.float64)
+        if edges.size < 2 or not np.all(np.diff(edges) > 0):
+            raise ValueError(f"--bins must be two or more increasing edges (m/s), got {edges.tolist()}")
+        out = args.out or pathlib.Path(f"benchmarks/results/initial_speed_{args.scenario}.json")
+        check_writable(out.parent)
+        acts = {p: policy_for(p, env, params) for p in args.policies}
+    except ValueError as e:  # PolicyFileError too
+        parser.exit(2, f"error: {e}\n")
+    keys = jax.random.split(jax.random.PRNGKey(args.seed), args.episodes)
+    result = {"scenario": args.scenario, "difficulty": args.difficulty, "episodes": args.episodes,
+              "seed": args.seed, "speed0_range": [lo, hi], "policies": {}}
+    for name, act in acts.items():
+        v0, collided = episodes(act, env, params, keys)
+        rows = by_bin(v0, collided, edges)
+        result["policies"][name] = {"collision_pct": 100.0 * float(collided.mean()), "bins": rows}
+        atomic_write(out, json.dumps(result, indent=1))
+        cells = "  ".join(f"[{r['v0'][0]:g}, {r['v0'][1]:g}) {r['collision_pct']:.0f}% of {r['episodes']}" for r in rows)
+        print(f"{name}: {result['policies'][name]['collision_pct']:.1f}% overall; by initial speed (m/s): {cells}")
+    print(f"wrote {out}")
+    return result
+
+
+if __name__ == "__main__":
+    main()
