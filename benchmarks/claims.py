@@ -12,13 +12,16 @@ says which):
 - "half": CQR-DQN_pi collides at most half as often as DQN and as QR-DQN, CQR-SAC_pi as SAC and
   QR-SAC. Per pair: the ratio of the mean collision rates, and the verdict "holds" (ratio <= 0.5
   and the intervals apart: the CQR agent's upper end below the other's lower end), "means only"
-  (ratio <= 0.5, intervals overlapping), "fails" (ratio > 0.5) or "missing" (a row absent);
+  (ratio <= 0.5, intervals overlapping, or a row of two seeds, whose bootstrap interval is just
+  their range), "fails" (ratio > 0.5, or the other has no collision and the CQR agent has),
+  "nothing to halve" (neither collides) or "missing" (a row absent);
 - "r_bar": each CQR-_pi agent keeps a mean r_bar of at least 90% of the aware planner's
-  ("holds" / "fails" / "missing"), with its interval's lower end beside;
+  ("holds" / "fails" / "missing"), its interval and aware's beside;
 - "calibration": the risk-neutral agents (DQN, QR-DQN, SAC, QR-SAC) collide in at least about
   10% of episodes (mean >= 10%), so that "half as often" measures something;
-- "safe and faster" (beyond the paper): the learned agents whose collision interval overlaps the
-  aware planner's and whose mean v_bar is above aware's.
+- "safe and faster" (beyond the paper): the learned agents as safe as the aware planner (their
+  collision interval overlaps aware's or lies below it: its lower end at most aware's upper end)
+  whose mean v_bar is above aware's.
 Nothing here evaluates a policy: rerun the tables first. Exit 2 on a missing or unreadable table.
 """
 from __future__ import annotations
@@ -42,7 +45,10 @@ CALIBRATION_PCT = 10.0  # a risk-neutral agent's collision rate (%), at least
 
 def read_rows(path: pathlib.Path, simulator: str) -> dict:
     """scene -> name -> row summary (with "seeds": the number of training seeds, 0 for a
-    planner) from a table1_jax.json ("results") or table1_sumo.json ("table", its SUMO side)."""
+    planner) from a table1_jax.json ("results") or table1_sumo.json ("table", its SUMO side).
+    ValueError, saying what to run, for a missing file, one that is not such a table, or a row
+    without the metrics the claims read."""
+    command = "benchmarks.table1" if simulator == "jax" else "benchmarks.eval_sumo"
     try:
         table = json.loads(path.read_text())
         scenes = table["results"] if simulator == "jax" else table["table"]
@@ -53,12 +59,18 @@ def read_rows(path: pathlib.Path, simulator: str) -> dict:
                 summary = row["summary"] if simulator == "jax" else (row["summary"] or {}).get("sumo")
                 if summary:
                     rows[scene][name] = dict(summary, seeds=len(row["seeds"]))
+                    need = ["collision_pct", "r_bar", "v_bar"]
+                    need += ([f"{k}_seeds_ci95" for k in need] if len(row["seeds"]) >= 2
+                             else ["collision_pct_ci95", "r_bar_ci95"])
+                    lacking = [k for k in need if k not in summary]
+                    if lacking:
+                        raise KeyError(f"{scene}/{name} has no {', '.join(lacking)}")
         return rows
     except FileNotFoundError:
-        command = "benchmarks.table1" if simulator == "jax" else "benchmarks.eval_sumo"
         raise ValueError(f"no {simulator.upper()} table at {path}: run python -m {command} first") from None
-    except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as e:
-        raise ValueError(f"{path} is not a {simulator.upper()} table ({type(e).__name__}: {e})") from None
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, AttributeError) as e:
+        raise ValueError(f"{path} is not a {simulator.upper()} table ({type(e).__name__}: {e}): pass the JSON "
+                         f"python -m {command} writes, or rerun it") from None
 
 
 def interval(row: dict, key: str) -> tuple[float, float, str] | None:
@@ -77,18 +89,24 @@ def interval(row: dict, key: str) -> tuple[float, float, str] | None:
 
 
 def cell(row: dict, key: str) -> dict:
-    """A row's metric: its mean, 95% interval (or None) and what the interval is over."""
+    """A row's metric: its mean, 95% interval (or None) and what the interval is over ("none"
+    where the table has no interval)."""
     ci = interval(row, key)
     return {"mean": row[key], "ci95": None if ci is None else list(ci[:2]),
-            "interval": "seeds" if row["seeds"] >= 2 else "episodes", "seeds": row["seeds"]}
+            "interval": "none" if ci is None else ci[2], "seeds": row["seeds"]}
 
 
 def half(cqr: dict | None, other: dict | None) -> dict:
+    """The "half" verdict of a CQR agent's row against a risk-neutral one's (see the module doc)."""
     if cqr is None or other is None:
         return {"verdict": "missing"}
     a, b = cell(cqr, "collision_pct"), cell(other, "collision_pct")
-    ratio = a["mean"] / b["mean"] if b["mean"] > 0 else (0.0 if a["mean"] == 0 else float("inf"))
-    apart = a["ci95"][1] < b["ci95"][0]
+    if b["mean"] == 0:  # nothing to halve: no ratio
+        return {"verdict": "fails" if a["mean"] > 0 else "nothing to halve", "ratio": None,
+                "intervals_apart": False, "cqr": a, "other": b}
+    ratio = a["mean"] / b["mean"]
+    two_seeds = 2 in (a["seeds"], b["seeds"])  # two seeds' bootstrap interval is just their range
+    apart = not two_seeds and a["ci95"][1] < b["ci95"][0]  # False where an end is nan
     verdict = "fails" if ratio > HALF else ("holds" if apart else "means only")
     return {"verdict": verdict, "ratio": ratio, "intervals_apart": apart, "cqr": a, "other": b}
 
@@ -103,20 +121,21 @@ def scene_claims(rows: dict) -> dict:
         if cqr not in rows or aware is None:
             out["r_bar"][cqr] = {"verdict": "missing"}
         else:
-            share = rows[cqr]["r_bar"] / aware["r_bar"]
-            out["r_bar"][cqr] = {"verdict": "holds" if share >= R_BAR_SHARE else "fails", "share_of_aware": share,
+            share = rows[cqr]["r_bar"] / aware["r_bar"] if aware["r_bar"] > 0 else None
+            verdict = "undefined (aware's r_bar <= 0)" if share is None else "holds" if share >= R_BAR_SHARE else "fails"
+            out["r_bar"][cqr] = {"verdict": verdict, "share_of_aware": share,
                                  "cqr": cell(rows[cqr], "r_bar"), "aware": cell(aware, "r_bar")}
     for name in RISK_NEUTRAL:
         out["calibration"][name] = ({"verdict": "missing"} if name not in rows else
                                     {"verdict": "holds" if rows[name]["collision_pct"] >= CALIBRATION_PCT else "fails",
                                      **cell(rows[name], "collision_pct")})
     if aware is not None:
-        lo_aware, hi_aware, _ = interval(aware, "collision_pct")
+        _, hi_aware, _ = interval(aware, "collision_pct")
         faster = {}
         for name in AGENTS:
             if name in rows:
-                lo, hi, _ = interval(rows[name], "collision_pct")
-                if lo <= hi_aware and hi >= lo_aware and rows[name]["v_bar"] > aware["v_bar"]:
+                lo, _, _ = interval(rows[name], "collision_pct")
+                if lo <= hi_aware and rows[name]["v_bar"] > aware["v_bar"]:  # not worse than aware
                     faster[name] = {"collision_pct": cell(rows[name], "collision_pct"), "v_bar": cell(rows[name], "v_bar")}
         out["safe_and_faster"] = {"agents": faster, "aware": {"collision_pct": cell(aware, "collision_pct"),
                                                               "v_bar": cell(aware, "v_bar")}}
@@ -124,9 +143,10 @@ def scene_claims(rows: dict) -> dict:
 
 
 def _fmt(c: dict) -> str:
-    ci = "" if c["ci95"] is None else f" [{c['ci95'][0]:.2f}, {c['ci95'][1]:.2f}]"
     seeds = {0: "no seeds", 1: "1 seed"}.get(c["seeds"], f"{c['seeds']} seeds")
-    return f"{c['mean']:.2f}{ci} ({seeds}, over {c['interval']})"
+    if c["ci95"] is None:
+        return f"{c['mean']:.2f} ({seeds}, no interval)"
+    return f"{c['mean']:.2f} [{c['ci95'][0]:.2f}, {c['ci95'][1]:.2f}] ({seeds}, over {c['interval']})"
 
 
 def report(simulator: str, scene: str, claims: dict) -> list[str]:
@@ -135,12 +155,15 @@ def report(simulator: str, scene: str, claims: dict) -> list[str]:
         if h["verdict"] == "missing":
             lines.append(f"- half, {pair}: missing")
         else:
-            lines.append(f"- half, {pair}: {h['verdict']} (ratio {h['ratio']:.2f}; collisions % "
+            ratio = "no ratio" if h["ratio"] is None else f"ratio {h['ratio']:.2f}"
+            lines.append(f"- half, {pair}: {h['verdict']} ({ratio}; collisions % "
                          f"{_fmt(h['cqr'])} vs {_fmt(h['other'])})")
     for name, r in claims["r_bar"].items():
-        lines.append(f"- r_bar, {name}: missing" if r["verdict"] == "missing" else
-                     f"- r_bar, {name}: {r['verdict']} ({100 * r['share_of_aware']:.0f}% of aware's; "
-                     f"{_fmt(r['cqr'])} vs aware {_fmt(r['aware'])})")
+        if r["verdict"] == "missing":
+            lines.append(f"- r_bar, {name}: missing")
+            continue
+        share = "" if r["share_of_aware"] is None else f"{100 * r['share_of_aware']:.0f}% of aware's; "
+        lines.append(f"- r_bar, {name}: {r['verdict']} ({share}{_fmt(r['cqr'])} vs aware {_fmt(r['aware'])})")
     for name, c in claims["calibration"].items():
         lines.append(f"- calibration, {name}: missing" if c["verdict"] == "missing" else
                      f"- calibration, {name}: {c['verdict']} (collisions % {_fmt(c)})")

@@ -1,12 +1,13 @@
 """Collision rate by the ego's initial speed: where in the scene's start states a policy fails.
 
     python -m benchmarks.initial_speed --scenario curved_road --policies aware PATH ...
-        [--episodes 512] [--bins 8.5 10 12 14 15.5 17] [--difficulty 5] [--seed 7] [--out FILE]
+        [--episodes 512] [--bins EDGE ...] [--difficulty 5] [--seed 7] [--out FILE]
 
 Each policy drives the same `--episodes` episodes (one reset key each, from `--seed`), with
 deterministic actions, from reset to its end (a collision, the time limit or the road's end, at
 most the params' `max_steps`). The episodes are binned by the ego's initial speed (m/s, drawn
-from the scene's `speed0_range`; `--bins` are the bin edges, default five bins over that range)
+from the scene's `speed0_range`; `--bins` are the bin edges, which must span that range;
+default five equal bins over it)
 and each bin's collision rate is printed and written to --out (JSON, default
 benchmarks/results/initial_speed_SCENARIO.json), rewritten after each policy.
 """
@@ -31,16 +32,16 @@ def episodes(act, env, params, keys):
 
     def episode(key):
         k_reset, k_run = jax.random.split(key)
-        obs, state = env.reset(k_reset, params)
+        obs, state0 = env.reset(k_reset, params)
 
         def step(carry, k):
             obs, state, alive, collided = carry
             obs, state, _, done, info = env.step_env(k, state, act(obs), params)
             return (obs, state, alive & ~done, collided | (alive & info["collision"])), None
 
-        init = (obs, state, jax.numpy.bool_(True), jax.numpy.bool_(False))
+        init = (obs, state0, jax.numpy.bool_(True), jax.numpy.bool_(False))
         (_, _, _, collided), _ = jax.lax.scan(step, init, jax.random.split(k_run, params.max_steps))
-        return state.ego.v, collided
+        return state0.ego.v, collided
 
     return jax.device_get(jax.jit(jax.vmap(episode))(keys))
 
@@ -78,6 +79,9 @@ def main(argv=None):
         edges = np.asarray(args.bins if args.bins is not None else np.linspace(lo, hi, 6), np.float64)
         if edges.size < 2 or not np.all(np.diff(edges) > 0):
             raise ValueError(f"--bins must be two or more increasing edges (m/s), got {edges.tolist()}")
+        if edges[0] > lo or edges[-1] < hi:
+            raise ValueError(f"--bins {edges.tolist()} must span the scene's initial speeds [{lo}, {hi}] m/s "
+                             "(every episode falls in a bin)")
         out = args.out or pathlib.Path(f"benchmarks/results/initial_speed_{args.scenario}.json")
         check_writable(out.parent)
         acts = {p: policy_for(p, env, params) for p in args.policies}

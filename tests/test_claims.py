@@ -29,6 +29,7 @@ ROWS = {  # name -> (training seeds, summary)
     "cqr-dqn-pi": ([0, 1, 2], seeded(3.0, (1.0, 7.0), r_bar=190.0, v_bar=9.0)),
     "sac": ([0], one(10.0, (8.0, 12.0))),
     "cqr-sac-pi": ([0], one(6.0, (4.5, 9.0), r_bar=150.0, v_bar=12.0)),
+    "cqr-dqn-tau": ([0, 1, 2], seeded(0.2, (0.0, 0.5), v_bar=9.0)),  # wholly below aware's interval
 }
 
 
@@ -58,9 +59,10 @@ def check_hand_worked(c):
     assert c["r_bar"]["cqr-sac-pi"]["verdict"] == "fails"  # 75%
     assert {n: v["verdict"] for n, v in c["calibration"].items()} == {
         "dqn": "holds", "qr-dqn": "fails", "sac": "holds", "qr-sac": "missing"}
-    # overlapping aware's [1, 4] and faster than 8 m/s: only cqr-dqn-pi ([1, 7], 9 m/s); cqr-sac-pi
-    # is faster but [4.5, 9] misses [1, 4]; sac and qr-dqn are at 10 m/s but their intervals miss it
-    assert list(c["safe_and_faster"]["agents"]) == ["cqr-dqn-pi"]
+    # as safe as aware's [1, 4] (overlapping it or below it) and faster than 8 m/s: cqr-dqn-pi ([1,
+    # 7], 9 m/s) and cqr-dqn-tau ([0, 0.5]); cqr-sac-pi is faster but [4.5, 9] lies above [1, 4];
+    # sac and qr-dqn are at 10 m/s but their intervals lie above it
+    assert list(c["safe_and_faster"]["agents"]) == ["cqr-dqn-pi", "cqr-dqn-tau"]
 
 
 @pytest.mark.parametrize("layout", ["jax", "sumo"])
@@ -71,10 +73,23 @@ def test_hand_worked_verdicts_in_both_table_layouts(tmp_path, layout, capsys):
     out = tmp_path / "claims.json"
     result = claims.main([f"--{layout}", str(path), f"--{other}", "none", "--out", str(out)])
     check_hand_worked(result["claims"][layout]["pedestrian_crossing"])
-    assert json.loads(out.read_text()) == json.loads(json.dumps(result))
+    assert json.loads(out.read_text()) == json.loads(json.dumps(result, allow_nan=False))
     printed = capsys.readouterr().out
     assert "half, cqr-dqn-pi vs qr-dqn: means only (ratio 0.38" in printed
     assert "3.00 [1.00, 7.00] (3 seeds, over seeds)" in printed and "(1 seed, over episodes)" in printed
+
+
+def test_no_ratio_without_collisions_to_halve_and_two_seeds_are_never_apart():
+    def seed(collision, ci):  # one training seed's row, as read_rows gives it
+        return dict(one(collision, ci), seeds=1)
+    nothing = claims.half(seed(0.0, (0.0, 3.7)), seed(0.0, (0.0, 3.7)))
+    assert nothing["verdict"] == "nothing to halve" and nothing["ratio"] is None
+    worse = claims.half(seed(3.0, (1.0, 8.0)), seed(0.0, (0.0, 3.7)))
+    assert worse["verdict"] == "fails" and worse["ratio"] is None
+    # two seeds: a bootstrap interval of two values is their range, so it never shows "apart"
+    two = claims.half(seeded(1.4, (0.31, 2.50), seeds=2), seeded(2.97, (2.81, 3.12), seeds=2))
+    assert two["ratio"] == pytest.approx(1.4 / 2.97) and two["verdict"] == "means only" and not two["intervals_apart"]
+    assert claims.half(seeded(1.4, (0.31, 2.50)), seeded(2.97, (2.81, 3.12)))["verdict"] == "holds"  # three seeds
 
 
 def test_on_the_committed_sumo_table_every_ratio_is_the_table_s(tmp_path):
@@ -97,11 +112,15 @@ def test_on_the_committed_sumo_table_every_ratio_is_the_table_s(tmp_path):
     (["--jax", "MISSING", "--sumo", "none"], "run python -m benchmarks.table1 first"),
     (["--jax", "none", "--sumo", "MISSING"], "run python -m benchmarks.eval_sumo first"),
     (["--jax", "LIST", "--sumo", "none"], "is not a JAX table"),
+    (["--jax", "ROWLESS", "--sumo", "none"], "pedestrian_crossing/sac has no collision_pct_ci95"),
 ])
 def test_bad_input_exits_2_with_what_to_do(tmp_path, args, message):
     (tmp_path / "list.json").write_text("[1, 2]")
-    args = [str(tmp_path / "missing.json") if a == "MISSING" else str(tmp_path / "list.json") if a == "LIST" else a
-            for a in args]
+    rowless = jax_table(ROWS)
+    del rowless["results"]["pedestrian_crossing"]["sac"]["summary"]["collision_pct_ci95"]
+    (tmp_path / "rowless.json").write_text(json.dumps(rowless))
+    files = {"MISSING": "missing.json", "LIST": "list.json", "ROWLESS": "rowless.json"}
+    args = [str(tmp_path / files[a]) if a in files else a for a in args]
     proc = subprocess.run([sys.executable, "-m", "benchmarks.claims", *args, "--out", str(tmp_path / "c.json")],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and message in proc.stderr

@@ -3,10 +3,13 @@ import json
 import subprocess
 import sys
 
+import jax
 import numpy as np
 import pytest
 
 from benchmarks import initial_speed
+from jaxocc.agents.policies import policy_for
+from jaxocc.sim.env import make
 
 
 def test_bins_count_each_episode_once_and_close_the_last():
@@ -33,9 +36,25 @@ def test_the_fixed_planner_by_initial_speed(tmp_path):
     assert initial_speed.main(args)["policies"] == result["policies"]  # the same seed, the same episodes
 
 
+def test_the_speed_is_the_reset_s_and_collisions_end_the_count():
+    """The initial speeds are those reset draws (not the last step's), and an ego that stops at
+    once in an empty lane never collides."""
+    env = make("curved_road")
+    params = env.make_params(difficulty=5)
+    keys = jax.random.split(jax.random.PRNGKey(3), 8)
+    stop = lambda obs: jax.numpy.array([-6.0, 0.0])  # noqa: E731  brake to a standstill, stay
+    v0, collided = initial_speed.episodes(stop, env, params, keys)
+    reset_v = jax.vmap(lambda k: env.reset(jax.random.split(k)[0], params)[1].ego.v)(keys)
+    np.testing.assert_allclose(v0, np.asarray(reset_v))
+    assert not collided.any()
+    _, fixed = initial_speed.episodes(policy_for("fixed", env, params), env, params, keys)
+    assert fixed.dtype == bool and fixed.shape == (8,)
+
+
 @pytest.mark.parametrize("args, message", [
     (["--scenario", "nowhere", "--policies", "fixed"], "unknown scenario"),
     (["--scenario", "curved_road", "--policies", "fixed", "--bins", "10", "9"], "increasing edges"),
+    (["--scenario", "curved_road", "--policies", "fixed", "--bins", "10", "12"], "must span"),
     (["--scenario", "curved_road", "--policies", "reckless"], "unknown planner"),
     (["--scenario", "curved_road", "--policies", "checkpoints/pedestrian_crossing/qr-dqn/seed0/policy-seed0.msgpack"],
      "trained on 'pedestrian_crossing'"),

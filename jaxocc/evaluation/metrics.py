@@ -119,4 +119,6 @@ def over_seeds(per_seed: list[dict]) -> dict:
 def seed_summary(per_seed: list[dict]) -> dict:
     """A row of a table: `over_seeds` for two or more seeds' summaries; for one seed, a copy of
     its own summary (whose intervals are over its episodes)."""
+    if not per_seed:
+        raise ValueError("no seed's summary to summarise: evaluate at least one seed")
     return over_seeds(per_seed) if len(per_seed) > 1 else dict(per_seed[0])
