@@ -23,27 +23,25 @@ import numpy as np
 from jaxocc.agents.policies import policy_for
 from jaxocc.evaluation.metrics import wilson_ci
 from jaxocc.files import atomic_write, check_writable
+from jaxocc.sim import rollout
 from jaxocc.sim.env import make
 from jaxocc.sim.scenes import SCENES
 
 
 def episodes(act, env, params, keys):
-    """(initial speed (E,) m/s, collided (E,) bool) of one episode per reset key, act(obs) driving."""
+    """(initial speed (E,) m/s, collided (E,) bool) of one episode per key, act(obs) driving: episode
+    i resets from split(keys[i])[0] and steps with the keys split from split(keys[i])[1]."""
+    k_reset, k_run = jax.vmap(jax.random.split)(keys).transpose(1, 0, 2)
+    step_keys = jax.vmap(lambda k: jax.random.split(k, params.max_steps))(k_run).transpose(1, 0, 2)
 
-    def episode(key):
-        k_reset, k_run = jax.random.split(key)
-        obs, state0 = env.reset(k_reset, params)
+    def record(obs, state, action, alive, info):
+        return alive & info["collision"]
 
-        def step(carry, k):
-            obs, state, alive, collided = carry
-            obs, state, _, done, info = env.step_env(k, state, act(obs), params)
-            return (obs, state, alive & ~done, collided | (alive & info["collision"])), None
+    def run(k_reset, step_keys):
+        state0, collided = rollout.episodes(env, params, act, k_reset, int(params.max_steps), record, step_keys)
+        return state0.ego.v, collided.any(axis=0)
 
-        init = (obs, state0, jax.numpy.bool_(True), jax.numpy.bool_(False))
-        (_, _, _, collided), _ = jax.lax.scan(step, init, jax.random.split(k_run, params.max_steps))
-        return state0.ego.v, collided
-
-    return jax.device_get(jax.jit(jax.vmap(episode))(keys))
+    return jax.device_get(jax.jit(run)(k_reset, step_keys))
 
 
 def by_bin(v0, collided, edges) -> list[dict]:

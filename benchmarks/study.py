@@ -7,7 +7,8 @@
 Each run is `python -m jaxocc.train` of one agent, scene and seed into OUT/SCENE/AGENT/seedK
 (its log in train.log there), then `python -m jaxocc.evaluate` of its policy into eval.json;
 `--ship DIR` copies each done run, without its checkpoint (the replay buffer), to
-DIR/SCENE/AGENT/seedK.
+DIR/SCENE/AGENT/seedK, and a run DIR already holds from a study of the same grid is copied back
+and counts as done (a fresh clone has checkpoints/ but not runs/).
 By default the runs go to this machine's cores, one run per core (pinned to it), the rest queued;
 with `--ray ADDRESS` (or `auto`) they are Ray tasks on an existing cluster (`pip install
 '.[cluster]'`; OUT must be on a file system every node sees). A progress table shows each
@@ -180,6 +181,28 @@ def ship(task: Task, dest: pathlib.Path) -> pathlib.Path:
     return folder
 
 
+def adopt_shipped(task: Task, grid: dict, dest: pathlib.Path) -> bool:
+    """Copy back a run that DEST/SCENE/AGENT/seedK holds from an earlier study of the same grid
+    (its agent, scene, seed, steps, checkpoint interval, settings and evaluation steps), so that a
+    fresh clone, which has the shipped runs but not runs/, never trains a shipped run twice.
+    Returns whether it did; a shipped run of other options is left alone and this one trains."""
+    folder = dest / task.scene / task.agent / f"seed{task.seed}"
+    try:
+        config = json.loads((folder / "run.json").read_text())["config"]
+        evaluation = json.loads((folder / "eval.json").read_text())
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    wanted = {"agent": task.agent, "scenario": task.scene, "seed": task.seed, "steps": grid["steps"],
+              "checkpoint_every": grid["checkpoint_every"], "settings": grid["settings"]}
+    if (not (folder / POLICY).exists() or any(config.get(k) != v for k, v in wanted.items())
+            or evaluation.get("steps_per_seed") != grid["eval_steps"]):
+        return False
+    for name in SHIPPED_FILES:
+        if (folder / name).exists():
+            atomic_write(task.folder / name, (folder / name).read_bytes())
+    return True
+
+
 # ------------------------------------------------------------------------- executors
 class LocalPool:
     """Runs commands as subprocesses, each pinned to one core of this machine."""
@@ -303,6 +326,8 @@ def run_study(args, grid: dict, pool) -> list[Task]:
              for a in args.agents]
     for t in tasks:
         t.folder.mkdir(parents=True, exist_ok=True)
+        if args.ship and next_command(t, grid) is not None and adopt_shipped(t, grid, args.ship):
+            print(f"shipped already: {t.name} (from {args.ship})", flush=True)
         read_progress(t)
         if next_command(t, grid) is None:
             t.status = "done"

@@ -39,6 +39,7 @@ from jaxocc.agents.dqn import DQN
 from jaxocc.agents.policies import PolicyFileError, load
 from jaxocc.agents.registry import SPEED_FRACTIONS
 from jaxocc.files import atomic_write, check_writable
+from jaxocc.sim import rollout
 from jaxocc.sim.env import make
 from jaxocc.sim.scenes import SCENES
 from jaxocc.training.checkpoints import CheckpointError, load_checkpoint
@@ -55,18 +56,11 @@ def reference_episodes(env, params, act, episodes: int, seed: int, steps: int):
     """Observations (T, E, ...) the reference `act` (obs -> action (2,)) sees, with alive (T, E),
     s and v (T, E), its actions (T, E, 2) and whether the step collided (T, E): one episode per
     env, no auto-reset."""
+    def record(obs, state, action, alive, info):
+        return obs, alive, state.ego.s, state.ego.v, action, alive & info["collision"]
+
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-    obs, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
-    step = jax.vmap(env.step_env, in_axes=(None, 0, 0, None))
-
-    def body(carry, _):
-        obs, state, alive = carry
-        action = jax.vmap(act)(obs)
-        before = (obs, alive, state.ego.s, state.ego.v, action)
-        obs, state, _, terminated, info = step(None, state, action, params)
-        return (obs, state, alive & ~(terminated | info["truncated"])), before + (alive & info["collision"],)
-
-    return jax.lax.scan(body, (obs, state, jnp.ones(episodes, bool)), None, length=steps)[1]
+    return rollout.episodes(env, params, act, keys, steps, record)[1]
 
 
 class Probed:

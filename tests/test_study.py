@@ -62,6 +62,16 @@ def test_a_killed_study_resumes_and_never_trains_a_finished_run_twice(tmp_path):
     for k in (0, 1):
         files = sorted(p.name for p in (shipped / "curved_road" / "qr-dqn" / f"seed{k}").iterdir())
         assert files == ["eval.json", "metrics.jsonl", "policy-seed0.msgpack", "run.json", "train.log"]
+    # A fresh clone has the shipped runs but not the study folder: the same grid into a new --out
+    # takes them back from --ship and trains nothing.
+    fresh = tmp_path / "fresh"
+    adopted = _study(*[a if a != str(out) else str(fresh) for a in args], "--ship", str(shipped))
+    assert adopted.returncode == 0 and "2 of 2 runs done" in adopted.stdout, adopted.stdout + adopted.stderr
+    assert adopted.stdout.count("shipped already: qr-dqn/curved_road/seed") == 2
+    assert not list(fresh.rglob("checkpoint.msgpack"))  # nothing trained
+    for k in (0, 1):
+        assert ((fresh / "curved_road" / "qr-dqn" / f"seed{k}" / "policy-seed0.msgpack").read_bytes()
+                == (shipped / "curved_road" / "qr-dqn" / f"seed{k}" / "policy-seed0.msgpack").read_bytes())
 
 
 @pytest.mark.slow
@@ -77,6 +87,40 @@ def test_a_failed_run_is_reported_with_its_log_and_the_others_finish(tmp_path):
     runs = {r["seed"]: r for r in _index(out)["runs"]}
     assert runs[0]["status"] == "done" and runs[1]["status"] == "failed"
     assert runs[1]["returncode"] == 2 and "checkpoint" in runs[1]["log_tail"]
+
+
+def _shipped_run(dest, settings, eval_steps=200, steps=2000):
+    folder = dest / "curved_road" / "qr-dqn" / "seed1"
+    folder.mkdir(parents=True)
+    config = {"agent": "qr-dqn", "scenario": "curved_road", "steps": steps, "seeds": 1, "seed": 1, "chunk": 250,
+              "checkpoint_every": 500, "settings": settings}
+    (folder / "run.json").write_text(json.dumps({"config": config, "command": "python -m jaxocc.train ..."}))
+    (folder / "eval.json").write_text(json.dumps({"steps_per_seed": eval_steps, "summary": {}}))
+    (folder / study.POLICY).write_bytes(b"policy bytes")
+    (folder / "train.log").write_text("log\n")
+    return folder
+
+
+def test_a_shipped_run_of_the_same_grid_is_taken_back_and_no_other(tmp_path):
+    grid = {"agents": ["qr-dqn"], "scenes": ["curved_road"], "seeds": [0, 1], "steps": 2000,
+            "settings": {"num_envs": 2}, "eval_steps": 200, "checkpoint_every": 500}
+    cases = {"same": ({"num_envs": 2}, 200, 2000, True), "other settings": ({"num_envs": 4}, 200, 2000, False),
+             "other eval steps": ({"num_envs": 2}, 100, 2000, False), "other steps": ({"num_envs": 2}, 200, 4000, False)}
+    for name, (settings, eval_steps, steps, taken) in cases.items():
+        dest = tmp_path / name / "ship"
+        _shipped_run(dest, settings, eval_steps, steps)
+        task = study.Task("qr-dqn", "curved_road", 1, tmp_path / name / "out")
+        task.folder.mkdir(parents=True)
+        assert study.adopt_shipped(task, grid, dest) is taken, name
+        assert (study.next_command(task, grid) is None) is taken, name
+        if taken:
+            assert (task.folder / study.POLICY).read_bytes() == b"policy bytes"
+            assert (task.folder / "train.log").read_text() == "log\n"
+    other_seed = study.Task("qr-dqn", "curved_road", 0, tmp_path / "seed0")
+    assert not study.adopt_shipped(other_seed, grid, tmp_path / "same" / "ship")  # nothing shipped for seed 0
+    broken = tmp_path / "broken" / "ship"
+    (_shipped_run(broken, {"num_envs": 2}) / "run.json").write_text("{not json")
+    assert not study.adopt_shipped(study.Task("qr-dqn", "curved_road", 1, tmp_path / "b"), grid, broken)
 
 
 def test_bad_input_exits_2_before_anything_trains(tmp_path):

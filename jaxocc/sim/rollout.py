@@ -1,4 +1,4 @@
-"""One batched rollout: `jax.vmap` of an env's auto-resetting step inside one `lax.scan`.
+"""Batched rollouts: `jax.vmap` of an env's step inside one `lax.scan`.
 
     log = rollout(env, params, act, reset_keys, key, steps, record=fields("speed", "collision"))
 
@@ -8,12 +8,18 @@ of act(obs (B, ...), key) -> actions (B, ...); step t's env keys are split from 
 first episode is exactly the episode reset from reset_keys[i]. `record(obs, reward, terminated,
 truncated, info)` says what to keep of each step (default: `fields()`); the log is its output
 stacked over steps, leading axis `steps`.
+
+    state0, log = episodes(env, params, act, reset_keys, steps, record, step_keys=None)
+
+drives one episode per reset key, without auto-reset (`env.step_env`), for probes and per-episode
+statistics: see its doc.
 """
 from __future__ import annotations
 
 from typing import Callable
 
 import jax
+import jax.numpy as jnp
 
 
 def fields(*names: str) -> Callable:
@@ -46,3 +52,24 @@ def rollout(env, params, act: Callable, reset_keys, key, steps: int, record: Cal
         return (obs, state), record(obs, reward, terminated, truncated, info)
 
     return jax.lax.scan(body, carry, jax.random.split(key, steps))
+
+
+def episodes(env, params, act: Callable, reset_keys, steps: int, record: Callable, step_keys=None):
+    """(the states after reset, the log) of one episode per env from env.reset(reset_keys[i]), no
+    auto-reset: `steps` steps of act(obs) -> action for ONE observation (vmapped here). Step t of
+    env i uses step_keys[t, i] ((steps, B) keys; None: the env's step without a key).
+    `record(obs, state, action, alive, info)` sees each step's observation, state and action
+    before the step, alive (B,) (its episode had not ended before the step) and the step's info;
+    the log is its output stacked over steps. Jit it (or its caller)."""
+    obs, state = jax.vmap(env.reset, in_axes=(0, None))(reset_keys, params)
+    step = jax.vmap(env.step_env, in_axes=(None if step_keys is None else 0, 0, 0, None))
+
+    def body(carry, k):
+        obs, state, alive = carry
+        action = jax.vmap(act)(obs)
+        next_obs, next_state, _, terminated, info = step(k, state, action, params)
+        log = record(obs, state, action, alive, info)
+        return (next_obs, next_state, alive & ~(terminated | info["truncated"])), log
+
+    alive = jnp.ones(obs.shape[0], bool)
+    return state, jax.lax.scan(body, (obs, state, alive), step_keys, length=steps)[1]
