@@ -1,3 +1,4 @@
+import jax
 import jax.numpy as jnp
 import pytest
 
@@ -20,11 +21,12 @@ def box(x, y, yaw, hl, hw):
 
 
 def rollout(env, params, key, actions):
-    """Python loop of env.step from env.reset(key): lists of obs, rewards, dones, infos."""
+    """Python loop of a jitted env.step_env from env.reset(key): lists of obs, rewards, dones, infos."""
+    step = jax.jit(env.step_env)
     obs, state = env.reset(key, params)
     out = {"obs": [obs], "reward": [], "done": [], "info": [], "state": [state]}
     for a in actions:
-        obs, state, r, d, info = env.step_env(key, state, a, params)
+        obs, state, r, d, info = step(key, state, a, params)
         out["obs"].append(obs)
         out["reward"].append(r)
         out["done"].append(d)

@@ -8,6 +8,9 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+# Pages whose samples take over half a minute here (gradients through the simulator, eager env
+# steps, a trained policy's rollout): they run in CI, with the slow tests.
+SLOW_PAGES = {"ablations.md", "agents.md", "api.md"}
 BLOCK = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
 
 
@@ -15,7 +18,8 @@ def test_the_docs_have_python_samples():
     assert sum(len(BLOCK.findall(p.read_text())) for p in PAGES) >= 5
 
 
-@pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
+@pytest.mark.parametrize("page", [pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW_PAGES else p
+                                  for p in PAGES], ids=[p.name for p in PAGES])
 def test_python_samples_run(page, monkeypatch, tmp_path):
     blocks = BLOCK.findall(page.read_text())
     if not blocks:

@@ -10,6 +10,10 @@ from jaxocc.sim import cliffwalk
 from jaxocc.training.loop import LoopConfig
 
 CLIFF = cliffwalk.CliffWalk()
+# The mean-valued agents' tests train half of benchmarks.cliffwalk's 60 chunks of 250 vector steps
+# (120k env steps): their paths and values are reached by then, in half the CI time. CQR-DQN's
+# test keeps all 60: at 30 its greedy path had not reached the goal yet (measured).
+TEST_CHUNKS = 30
 
 
 def test_registry_and_bad_config():
@@ -65,7 +69,7 @@ def test_training_is_deterministic_for_a_seed():
 def test_mean_valued_agents_take_the_paper_paths_and_learn_the_optimal_values(name, slip, path):
     """The paper's Figure 2: maximising the mean goes along the cliff (path 1) at p = 0.01 and
     keeps a row of margin (path 2) at p = 0.1; the values at S match value iteration."""
-    agent, ts, params = train(name, slip)
+    agent, ts, params = train(name, slip, chunks=TEST_CHUNKS)
     got = cliffwalk.path_kind(CLIFF.greedy_path(lambda o: agent.greedy(ts.params, o), params), params)
     assert got == path
     start = CLIFF.obs(CLIFF.initial_state(None, params), params)

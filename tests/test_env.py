@@ -55,10 +55,12 @@ def test_jit_vmap_step_equals_python_loop(scene):
         batched.append((obs_b, r_b, d_b, info_b["collision"]))
     # XLA may round differently in the batched program, so a surface sample lying exactly on a
     # cell or shadow boundary can flip: allow at most 2 of the 4096 values to differ.
+    # The reference: one env at a time, each step a jitted unbatched step_env.
+    reset, step = jax.jit(env.reset), jax.jit(env.step_env)
     for i in range(n):
-        obs, state = env.reset(keys[i], params)
+        obs, state = reset(keys[i], params)
         for t in range(steps):
-            obs, state, r, d, info = env.step_env(keys[i], state, actions[t, i], params)
+            obs, state, r, d, info = step(keys[i], state, actions[t, i], params)
             differ = np.abs(np.asarray(obs) - np.asarray(batched[t][0][i])) > 1e-5
             assert differ.sum() <= 2
             assert float(r) == pytest.approx(float(batched[t][1][i]), rel=1e-5, abs=1e-5)

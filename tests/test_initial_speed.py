@@ -36,6 +36,7 @@ def test_the_fixed_planner_by_initial_speed(tmp_path):
     assert initial_speed.main(args)["policies"] == result["policies"]  # the same seed, the same episodes
 
 
+@pytest.mark.slow
 def test_the_speed_is_the_reset_s_and_collisions_end_the_count():
     """The initial speeds are those reset draws (not the last step's), and an ego that stops at
     once in an empty lane never collides."""
@@ -60,8 +61,14 @@ def test_the_speed_is_the_reset_s_and_collisions_end_the_count():
      "trained on 'pedestrian_crossing'"),
     (["--scenario", "curved_road", "--policies", "fixed", "--episodes", "0"], "--episodes must be > 0"),
 ])
-def test_bad_input_exits_2(tmp_path, args, message):
-    proc = subprocess.run([sys.executable, "-m", "benchmarks.initial_speed", *args, "--out", str(tmp_path / "s.json")],
-                          capture_output=True, text=True)
-    assert proc.returncode == 2 and message in proc.stderr
+def test_bad_input_exits_2(tmp_path, args, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:  # in-process: `python -m` is tested below, once
+        initial_speed.main([*args, "--out", str(tmp_path / "s.json")])
+    assert exit_info.value.code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "s.json").exists()
+
+
+def test_the_module_entry_point_exits_2_on_bad_input(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.initial_speed", "--scenario", "nowhere", "--policies",
+                           "fixed", "--out", str(tmp_path / "s.json")], capture_output=True, text=True)
+    assert proc.returncode == 2 and "unknown scenario" in proc.stderr

@@ -138,6 +138,7 @@ def test_policy_parameter_gradients_match_finite_differences(scene):
     assert np.isfinite(g) and g == pytest.approx(fd, rel=0.05, abs=0.05)
 
 
+@pytest.mark.slow
 def test_gradients_are_finite_at_degenerate_points():
     """Zero distances and zero speeds: no NaN from sqrt, arctan2 or a division."""
     env = jaxocc.make("pedestrian_crossing")

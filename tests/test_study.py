@@ -123,14 +123,16 @@ def test_a_shipped_run_of_the_same_grid_is_taken_back_and_no_other(tmp_path):
     assert not study.adopt_shipped(study.Task("qr-dqn", "curved_road", 1, tmp_path / "b"), grid, broken)
 
 
-def test_bad_input_exits_2_before_anything_trains(tmp_path):
+def test_bad_input_exits_2_before_anything_trains(tmp_path, capsys):
     out = tmp_path / "s"
     for args, message in ((["--agents", "ppo"], "valid agents: sac"),
                           (["--scenes", "roundabout"], "valid scenes: "),
                           (["--seeds", "0"], "--seeds must be > 0"),
                           (["--set", "nonsense=1"], "expected KEY=VALUE")):
-        done = _study(*args, "--out", str(out), "--no-progress")
-        assert done.returncode == 2 and message in done.stderr, done.stderr
+        with pytest.raises(SystemExit) as exit_info:  # in-process; the last case below goes through `python -m`
+            study.main([*args, "--out", str(out), "--no-progress"])
+        err = capsys.readouterr().err
+        assert exit_info.value.code == 2 and message in err, err
     assert not out.exists() or not any(out.rglob("metrics.jsonl"))
     out.mkdir(parents=True, exist_ok=True)
     (out / "study.json").write_text(json.dumps({"grid": {"agents": ["dqn"], "scenes": ["curved_road"], "seeds": [0],

@@ -29,6 +29,7 @@ def test_the_probe_writes_every_action_s_values_and_the_choice(tmp_path):
     assert result["episodes"][0]["steps"][0]["t"] == 0
 
 
+@pytest.mark.slow
 def test_the_agent_drives_its_own_episodes_and_collisions_are_picked_out(tmp_path):
     """--reference agent: the reference's action at every step is the agent's own choice;
     --collisions: only episodes that end in a collision, at their last step."""
@@ -48,24 +49,25 @@ def test_the_agent_drives_its_own_episodes_and_collisions_are_picked_out(tmp_pat
     assert (tmp_path / "values-cqr-dqn-tau-curved_road-agent-collisions.png").stat().st_size > 10_000
 
 
-def test_bad_input_exits_2(tmp_path):
-    def run(*args):
-        return subprocess.run([sys.executable, "-m", "benchmarks.values", *args, "--out", str(tmp_path)],
-                              capture_output=True, text=True)
-    done = run("--policy", SAC_FILE)
+def test_bad_input_exits_2(tmp_path, capsys):
+    # One case through `python -m` (the entry point's exit code); the rest call main in-process.
+    done = subprocess.run([sys.executable, "-m", "benchmarks.values", "--policy", SAC_FILE, "--out", str(tmp_path)],
+                          capture_output=True, text=True)
     assert done.returncode == 2 and "the SAC family's files hold the actor only" in done.stderr and "--run" in done.stderr
-    done = run("--policy", SHIPPED.format("dqn"), "--scenario", "curved_road")
-    assert done.returncode == 2 and "trained on 'pedestrian_crossing'" in done.stderr
-    done = run("--policy", SHIPPED.format("dqn"), "--reference", "ppo")
-    assert done.returncode == 2 and "valid: fixed, naive, aware, agent" in done.stderr
-    done = run("--policy", SHIPPED.format("dqn"), "--collisions", "--search", "2", "--episodes", "4")
-    assert done.returncode == 2 and "--search (2) must be at least --episodes (4)" in done.stderr
+
+    def refused(*args):
+        with pytest.raises(SystemExit) as exit_info:
+            values.main([*args, "--out", str(tmp_path)])
+        assert exit_info.value.code == 2
+        return capsys.readouterr().err
+    assert "trained on 'pedestrian_crossing'" in refused("--policy", SHIPPED.format("dqn"), "--scenario", "curved_road")
+    assert "valid: fixed, naive, aware, agent" in refused("--policy", SHIPPED.format("dqn"), "--reference", "ppo")
+    assert "--search (2) must be at least --episodes (4)" in refused(
+        "--policy", SHIPPED.format("dqn"), "--collisions", "--search", "2", "--episodes", "4")
     junk = tmp_path / "junk.msgpack"
     junk.write_bytes(b"\x00nope")
-    done = run("--policy", str(junk))
-    assert done.returncode == 2 and "not a readable jaxocc policy" in done.stderr
-    done = run("--run", str(tmp_path))
-    assert done.returncode == 2 and "not a training run's folder" in done.stderr
+    assert "not a readable jaxocc policy" in refused("--policy", str(junk))
+    assert "not a training run's folder" in refused("--run", str(tmp_path))
 
 
 @pytest.mark.slow
