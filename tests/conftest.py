@@ -1,8 +1,24 @@
-import jax
-import jax.numpy as jnp
-import pytest
+import atexit
+import os
+import shutil
+import tempfile
 
-import jaxocc
+# One XLA compilation cache for the whole test session, its subprocesses included (they inherit the
+# variable): the tests compile the same programs again and again (a run, then the same run killed
+# and resumed; each CLI in its own process). tests/test_train.py with the slow tests took 305 s
+# with it against 410 s without. A fresh folder per session, so no test sees another's; set
+# JAX_COMPILATION_CACHE_DIR yourself to keep one.
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="jaxocc-tests-xla-")
+    atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
+
+import jax  # noqa: E402  (after the cache is set)
+import jax.numpy as jnp  # noqa: E402
+
+jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])  # if jax came in first
+import pytest  # noqa: E402
+
+import jaxocc  # noqa: E402
 
 
 @pytest.fixture(scope="session")
