@@ -3,6 +3,8 @@ import os
 import shutil
 import tempfile
 
+import pytest
+
 # One XLA compilation cache for the whole test session, its subprocesses included (they inherit the
 # variable): the tests compile the same programs again and again (a run, then the same run killed
 # and resumed; each CLI in its own process). tests/test_train.py with the slow tests took 305 s
@@ -15,10 +17,18 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
 import jax  # noqa: E402  (after the cache is set)
 import jax.numpy as jnp  # noqa: E402
 
-jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])  # if jax came in first
-import pytest  # noqa: E402
-
 import jaxocc  # noqa: E402
+
+jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])  # if jax came in first
+
+
+def refused(main, argv, capsys):
+    """Run a CLI's main(argv) in-process, check that it exits with code 2, and return its stderr."""
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2, err
+    return err
 
 
 @pytest.fixture(scope="session")

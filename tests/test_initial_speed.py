@@ -6,6 +6,7 @@ import sys
 import jax
 import numpy as np
 import pytest
+from conftest import refused
 
 from benchmarks import initial_speed
 from jaxocc.agents.policies import policy_for
@@ -62,9 +63,8 @@ def test_the_speed_is_the_reset_s_and_collisions_end_the_count():
     (["--scenario", "curved_road", "--policies", "fixed", "--episodes", "0"], "--episodes must be > 0"),
 ])
 def test_bad_input_exits_2(tmp_path, args, message, capsys):
-    with pytest.raises(SystemExit) as exit_info:  # in-process: `python -m` is tested below, once
-        initial_speed.main([*args, "--out", str(tmp_path / "s.json")])
-    assert exit_info.value.code == 2 and message in capsys.readouterr().err
+    # in-process: `python -m` is tested below, once
+    assert message in refused(initial_speed.main, [*args, "--out", str(tmp_path / "s.json")], capsys)
     assert not (tmp_path / "s.json").exists()
 
 

@@ -8,6 +8,7 @@ import sys
 import time
 
 import pytest
+from conftest import refused
 
 from benchmarks import study
 
@@ -129,10 +130,9 @@ def test_bad_input_exits_2_before_anything_trains(tmp_path, capsys):
                           (["--scenes", "roundabout"], "valid scenes: "),
                           (["--seeds", "0"], "--seeds must be > 0"),
                           (["--set", "nonsense=1"], "expected KEY=VALUE")):
-        with pytest.raises(SystemExit) as exit_info:  # in-process; the last case below goes through `python -m`
-            study.main([*args, "--out", str(out), "--no-progress"])
-        err = capsys.readouterr().err
-        assert exit_info.value.code == 2 and message in err, err
+        # in-process; the last case below goes through `python -m`
+        err = refused(study.main, [*args, "--out", str(out), "--no-progress"], capsys)
+        assert message in err, err
     assert not out.exists() or not any(out.rglob("metrics.jsonl"))
     out.mkdir(parents=True, exist_ok=True)
     (out / "study.json").write_text(json.dumps({"grid": {"agents": ["dqn"], "scenes": ["curved_road"], "seeds": [0],

@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import refused
 
 from benchmarks import values
 
@@ -55,19 +56,16 @@ def test_bad_input_exits_2(tmp_path, capsys):
                           capture_output=True, text=True)
     assert done.returncode == 2 and "the SAC family's files hold the actor only" in done.stderr and "--run" in done.stderr
 
-    def refused(*args):
-        with pytest.raises(SystemExit) as exit_info:
-            values.main([*args, "--out", str(tmp_path)])
-        assert exit_info.value.code == 2
-        return capsys.readouterr().err
-    assert "trained on 'pedestrian_crossing'" in refused("--policy", SHIPPED.format("dqn"), "--scenario", "curved_road")
-    assert "valid: fixed, naive, aware, agent" in refused("--policy", SHIPPED.format("dqn"), "--reference", "ppo")
-    assert "--search (2) must be at least --episodes (4)" in refused(
+    def refuse(*args):
+        return refused(values.main, [*args, "--out", str(tmp_path)], capsys)
+    assert "trained on 'pedestrian_crossing'" in refuse("--policy", SHIPPED.format("dqn"), "--scenario", "curved_road")
+    assert "valid: fixed, naive, aware, agent" in refuse("--policy", SHIPPED.format("dqn"), "--reference", "ppo")
+    assert "--search (2) must be at least --episodes (4)" in refuse(
         "--policy", SHIPPED.format("dqn"), "--collisions", "--search", "2", "--episodes", "4")
     junk = tmp_path / "junk.msgpack"
     junk.write_bytes(b"\x00nope")
-    assert "not a readable jaxocc policy" in refused("--policy", str(junk))
-    assert "not a training run's folder" in refused("--run", str(tmp_path))
+    assert "not a readable jaxocc policy" in refuse("--policy", str(junk))
+    assert "not a training run's folder" in refuse("--run", str(tmp_path))
 
 
 @pytest.mark.slow
