@@ -29,6 +29,7 @@ is a research tool).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import pathlib
@@ -46,18 +47,64 @@ CRAWL = 2.0  # m/s
 HORIZON = 120  # steps simulated at most (the time limit ends episodes first)
 
 
-def _steps(env, params, state, policy, steps):
-    """Rewards, collisions and ends of `steps` step_env calls of policy(state) -> action."""
-    def body(s, _):
-        _, s2, r, terminated, info = env.step_env(None, s, policy(s), params)
-        return s2, (r, info["collision"], terminated | info["truncated"], info["truncated"], info["episode_over"])
-
-    return jax.lax.scan(body, state, None, length=steps)[1]
+KEEP, STOP_AND_GO, CONSTANT = 0, 1, 2  # the scripted drivers' modes (see _act)
 
 
-def returns(env, params, state, policy, gamma):
+def _crossing_clear(s, params):
+    """The pedestrian has crossed the ego lane (it is 1.5 m past the lane's left side)."""
+    pos, _ = actors.pedestrian_positions(s.peds, 0.0)
+    return pos[0, 1] > 0.5 * params.layout.road.lane_width + 1.5
+
+
+def _curve_clear(s, params):
+    """The jam has cleared."""
+    return s.t.astype(jnp.float32) >= s.vehicle.clear_time
+
+
+CLEAR = {"pedestrian_crossing": _crossing_clear, "curved_road": _curve_clear}
+
+
+def _act(s, params, mode, speed, clear):
+    """The action [v_f m/s, l_f m] of a scripted driver: KEEP holds the current speed (it drives
+    into the threat); STOP_AND_GO, from its first decision on, brakes hard (v_f = -6) to a stop,
+    stands while clear(s, params) is False, then goes on at the speed limit (10 m behind the jam
+    car, if it is ahead); CONSTANT drives at `speed`."""
+    lay = params.layout
+    v_lim = lay.road.speed_limit
+    go = clear(s, params) & (s.t > 1)
+    react = s.t >= 1  # the first step: no decision yet (the threat came just after one)
+    target = v_lim
+    if s.vehicle is not None:  # follow the car at a 10 m gap
+        car_s, car_v = actors.vehicle_s(s.vehicle, s.t.astype(jnp.float32), lay)
+        gap = car_s - s.ego.s - lay.stopped_vehicle.length
+        target = jnp.where(s.vehicle.present, jnp.clip(car_v + 0.5 * (gap - 10.0), 0.0, v_lim), v_lim)
+    stop_and_go = jnp.where(react, jnp.where(go, target, -6.0), s.ego.v)
+    v_f = jnp.select([mode == KEEP, mode == STOP_AND_GO], [s.ego.v, stop_and_go], speed)
+    return jnp.stack([v_f, 0.0])
+
+
+@functools.lru_cache(maxsize=None)
+def _episode(scene):
+    """One compiled program per scene: (params, state, mode, speed) -> per-step rewards,
+    collisions, ends, truncations and episode_over flags of HORIZON steps of a scripted driver."""
+    env = jaxocc.make(scene)
+
+    @jax.jit
+    def run(params, state, mode, speed):
+        def body(s, _):
+            a = _act(s, params, mode, speed, CLEAR[scene])
+            _, s2, r, terminated, info = env.step_env(None, s, a, params)
+            return s2, (r, info["collision"], terminated | info["truncated"], info["truncated"], info["episode_over"])
+
+        return jax.lax.scan(body, state, None, length=HORIZON)[1]
+
+    return run
+
+
+def returns(scene, params, state, mode, speed, gamma):
     """(undiscounted return, discounted return with the bootstrap, collided) of one episode."""
-    r, collided, ended, truncated, over = jax.device_get(_steps(env, params, state, policy, HORIZON))
+    r, collided, ended, truncated, over = jax.device_get(
+        _episode(scene)(params, state, jnp.int32(mode), jnp.float32(speed)))
     live = ~over
     n = int(np.argmax(ended)) + 1 if ended.any() else HORIZON
     undiscounted = float(np.sum(r[live]))
@@ -73,36 +120,14 @@ def cautious_speed(d, decel=4.0, step=1.0):
     return max(0.0, -decel * step + math.sqrt((decel * step) ** 2 + 2 * decel * d))
 
 
-def _driver(params, speed, clear):
-    """brake / early: brake hard to a stop, stand while clear(state) is False, then go on at the
-    speed limit (behind the jam car, if it is ahead); keep: speed < 0 holds the current one."""
-    v_lim = params.layout.road.speed_limit
-    if speed is None:
-        return lambda s: jnp.stack([s.ego.v, 0.0])
-
-    def act(s):
-        go = clear(s) & (s.t > 1)
-        react = s.t >= 1  # the first step: no decision yet (the threat came just after one)
-        target = v_lim
-        if s.vehicle is not None:  # follow the car at a 10 m gap
-            t = s.t.astype(jnp.float32)
-            car_s, car_v = actors.vehicle_s(s.vehicle, t, params.layout)
-            gap = car_s - s.ego.s - params.layout.stopped_vehicle.length
-            target = jnp.where(s.vehicle.present, jnp.clip(car_v + 0.5 * (gap - 10.0), 0.0, v_lim), v_lim)
-        return jnp.stack([jnp.where(react, jnp.where(go, target, -6.0), s.ego.v), 0.0])
-
-    return act
-
-
-def _three_drivers(env, params, state, v, d, clear, gamma) -> dict:
+def _three_drivers(scene, params, state, v, d, gamma) -> dict:
     """keep / brake / early from `state` (a threat d m ahead of an ego at v m/s): each driver's
     return, discounted return and whether it collided; early's cautious speed too."""
     early = min(v, cautious_speed(d))
     out = {}
-    for name, speed in (("keep", None), ("brake", v), ("early", early)):
+    for name, mode, speed in (("keep", KEEP, v), ("brake", STOP_AND_GO, v), ("early", STOP_AND_GO, early)):
         st = state if name != "early" else state.replace(ego=state.ego.replace(v=jnp.float32(speed)))
-        out[name] = dict(zip(("return", "discounted", "collided"),
-                             returns(env, params, st, _driver(params, speed, clear), gamma)))
+        out[name] = dict(zip(("return", "discounted", "collided"), returns(scene, params, st, mode, speed, gamma)))
     out["early"]["speed_mps"] = round(early, 2)
     return out
 
@@ -132,12 +157,8 @@ def crossing_rows(gamma, jam):
             # t = 0 at the threat for the pedestrian clock; the time limit counts from the episode start.
             p = params.replace(max_steps=int(params.max_steps) - t_now)
 
-            def clear(s):
-                pos, _ = actors.pedestrian_positions(s.peds, 0.0)
-                return pos[0, 1] > 0.5 * lay.road.lane_width + 1.5
-
             row = {"scene": "pedestrian_crossing", "threat": "pedestrian steps out", "d_m": d, "v_mps": round(v, 2)}
-            out.append(dict(row, **_three_drivers(env, p, state, v, d, clear, gamma)))
+            out.append(dict(row, **_three_drivers("pedestrian_crossing", p, state, v, d, gamma)))
     return out
 
 
@@ -159,12 +180,9 @@ def curve_rows(gamma, jam):
                                  t=jnp.int32(0))
             p = params.replace(max_steps=int(params.max_steps) - t_now)
 
-            def clear(s):
-                return s.t.astype(jnp.float32) >= s.vehicle.clear_time
-
             row = {"scene": "curved_road", "threat": f"jam car at s = {car_s:g} m", "d_m": round(d, 1), "v_mps": round(v, 2),
                    "jam_s": jam}
-            out.append(dict(row, **_three_drivers(env, p, state, v, d, clear, gamma)))
+            out.append(dict(row, **_three_drivers("curved_road", p, state, v, d, gamma)))
     return out
 
 
@@ -182,7 +200,7 @@ def clear_road(gamma):
         for name, v in (("speed_limit", params.layout.road.speed_limit), ("crawl", CRAWL)):
             st = state.replace(ego=state.ego.replace(v=jnp.float32(v)))
             row[name] = dict(zip(("return", "discounted", "collided"),
-                                 returns(env, params, st, lambda s, v=v: jnp.array([v, 0.0]), gamma)))
+                                 returns(scene, params, st, CONSTANT, v, gamma)))
         out.append(row)
     return out
 

@@ -108,13 +108,12 @@ def jax_episodes(episodes: list, policy: str | None = None) -> list:
     first = episodes[0]
     env = make(first.scene)
     params = env.make_params(difficulty=first.difficulty)
-    act = load_policy(policy or first.policy, env, params)
+    act = jax.vmap(load_policy(policy or first.policy, env, params))
     keys = jnp.stack([episode_key(e.seed, e.episode) for e in episodes])
     # Each env's first episode is the episode reset from its key; max_steps steps hold it whole.
     recorder = rollout.fields("speed", "accel", "lateral_offset", "collision", "success")
-    run = jax.jit(lambda k: rollout.rollout(env, params, lambda obs, _: jax.vmap(act)(obs), k,
-                                            jax.random.PRNGKey(0), int(params.max_steps), recorder)[1])
-    logs = jax.device_get(run(keys))
+    logs = jax.device_get(rollout.stepwise(env, params, lambda obs, _: act(obs), keys, jax.random.PRNGKey(0),
+                                           int(params.max_steps), recorder)[1])
     out = []
     for i, ep in enumerate(episodes):
         n = int(np.argmax(logs["done"][:, i])) + 1

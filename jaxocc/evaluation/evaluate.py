@@ -3,8 +3,9 @@
     python -m jaxocc.evaluate --policy aware --scenario curved_road [--steps 10000] [--seeds 3]
     python -m jaxocc.evaluate --policy checkpoints/curved_road/qr-dqn/policy-seed0.msgpack
 
-Runs `num_envs` auto-reset envs at difficulty 5 (by default) for `steps` env steps per seed in
-one compiled `lax.scan`, and reports the paper's metrics (`jaxocc.evaluation.metrics`) with 95% intervals
+Runs `num_envs` auto-reset envs at difficulty 5 (by default) for `steps` env steps per seed
+(`jaxocc.sim.rollout.stepwise`: the env's step is compiled once per process and shared by every
+policy evaluated there, the policy on its own), and reports the paper's metrics (`jaxocc.evaluation.metrics`) with 95% intervals
 over episodes and, with several seeds, over seeds. With --out, the JSON file is rewritten after
 every seed, so a long evaluation loses nothing done.
 """
@@ -34,9 +35,9 @@ def evaluation_log(act: Callable, env, env_params, steps: int, num_envs: int, ke
     with the `extra` info fields too (e.g. "progress", "lateral_offset": the ego's s and l)."""
     k_reset, k_run = jax.random.split(key)
     record = rollout.fields(*LOG_FIELDS, *extra)
-    run = jax.jit(lambda keys, k: rollout.rollout(env, env_params, lambda obs, _: act(obs), keys, k,
-                                                  math.ceil(steps / num_envs), record)[1])
-    return jax.device_get(run(jax.random.split(k_reset, num_envs), k_run))
+    _, log = rollout.stepwise(env, env_params, lambda obs, _: act(obs), jax.random.split(k_reset, num_envs), k_run,
+                              math.ceil(steps / num_envs), record)
+    return jax.device_get(log)
 
 
 def evaluate(policy: str, scenario: str, steps: int = 10_000, seeds: int = 1, num_envs: int = 64,

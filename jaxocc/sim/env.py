@@ -77,6 +77,12 @@ class Env(Environment):
         self.layout = layout.validate()
         self.checked = checked
 
+    def __eq__(self, other) -> bool:  # equal envs behave alike: compiled programs keyed on one serve both
+        return type(other) is type(self) and (other.layout, other.checked) == (self.layout, self.checked)
+
+    def __hash__(self) -> int:
+        return hash((type(self), self.layout, self.checked))
+
     @property
     def name(self) -> str:
         return self.layout.name

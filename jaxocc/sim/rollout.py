@@ -13,9 +13,17 @@ stacked over steps, leading axis `steps`.
 
 drives one episode per reset key, without auto-reset (`env.step_env`), for probes and per-episode
 statistics: see its doc.
+
+    (obs, state), log = stepwise(env, params, act, reset_keys, key, steps, record)
+
+is rollout's result (the same keys, the same log), driven from Python one step at a time: the
+env's batched reset and step are compiled once per env (`batched`) and shared by every policy
+driven through it, and only act is compiled per call. Where many policies are evaluated on one
+scene (Table 1, the SUMO replays) this saves one env compilation per policy.
 """
 from __future__ import annotations
 
+import functools
 from typing import Callable
 
 import jax
@@ -73,3 +81,30 @@ def episodes(env, params, act: Callable, reset_keys, steps: int, record: Callabl
 
     alive = jnp.ones(obs.shape[0], bool)
     return state, jax.lax.scan(body, (obs, state, alive), step_keys, length=steps)[1]
+
+
+@functools.lru_cache(maxsize=None)
+def batched(env, params) -> tuple:
+    """(reset, step) of env at params, jitted and batched: reset(keys (B,)) -> (obs, states);
+    step(keys (B,), states, actions (B, ...)) -> (obs, states, reward, terminated, truncated,
+    info), auto-resetting. Compiled once per (equal) env and params: params are constants of the
+    program, as in a jitted rollout, so its numbers are rollout's to the last bit."""
+    reset = jax.jit(jax.vmap(lambda k: env.reset(k, params)))
+    step = jax.jit(jax.vmap(lambda k, s, a: env.step(k, s, a, params)))
+    return reset, step
+
+
+def stepwise(env, params, act: Callable, reset_keys, key, steps: int, record: Callable | None = None):
+    """rollout(env, params, act, reset_keys, key, steps, record), step by step from Python with
+    the env's shared compiled program (`batched`): see the module doc. Do not jit it."""
+    record = record or fields()
+    reset, step = batched(env, params)
+    act = jax.jit(act)
+    obs, state = reset(reset_keys)
+    n = obs.shape[0]
+    log = []
+    for k in jax.random.split(key, steps):
+        action = act(obs, jax.random.fold_in(k, 1))
+        obs, state, reward, terminated, truncated, info = step(jax.random.split(k, n), state, action)
+        log.append(record(obs, reward, terminated, truncated, info))
+    return (obs, state), jax.tree.map(lambda *x: jnp.stack(x), *log)
