@@ -178,3 +178,27 @@ def test_step_auto_resets_with_final_observation_and_keeps_flags_apart(curved):
     np.testing.assert_allclose(np.asarray(obs), np.asarray(fresh_obs), atol=1e-5)
     assert float(state.ego.v) == pytest.approx(float(fresh.ego.v), abs=1e-5)
     assert not np.array_equal(np.asarray(obs), np.asarray(info["final_observation"]))
+
+
+def test_stepwise_is_the_jitted_rollout_to_the_bit_and_shares_one_env_program(curved):
+    """rollout.stepwise (the env compiled once, policies on their own) gives a jitted rollout's log
+    exactly, auto-resets included, and a second env of the same scene reuses its program."""
+    from jaxocc.sim import rollout
+
+    params = curved.make_params(difficulty=5, max_steps=6)
+    keys = jax.random.split(jax.random.PRNGKey(3), 4)
+
+    def act(obs, k):  # a policy that reads the observation and its key
+        return jnp.stack([obs[:, 20, 16, 3] * 10.0 + jax.random.uniform(k, (obs.shape[0],)), jnp.zeros(obs.shape[0])], -1)
+
+    record = rollout.fields("speed", "collision")
+    want = jax.jit(lambda k, kk: rollout.rollout(curved, params, act, k, kk, 9, record))(keys, jax.random.PRNGKey(5))
+    got = rollout.stepwise(curved, params, act, keys, jax.random.PRNGKey(5), 9, record)
+    assert bool(np.asarray(want[1]["done"]).any())  # the auto-reset is exercised
+    for w, g in zip(jax.tree.leaves(want), jax.tree.leaves(got)):
+        np.testing.assert_array_equal(np.asarray(w), np.asarray(g))
+    assert jaxocc.make("curved_road") == curved and hash(jaxocc.make("curved_road")) == hash(curved)
+    before = rollout.batched.cache_info().hits
+    rollout.stepwise(jaxocc.make("curved_road"), curved.make_params(difficulty=5, max_steps=6), act, keys,
+                     jax.random.PRNGKey(6), 2, record)
+    assert rollout.batched.cache_info().hits == before + 1
