@@ -33,19 +33,35 @@ SETTINGS = dict(gamma=0.99, lr=1e-3, num_envs=16, batch_size=64, buffer_size=50_
 N_QUANTILES = 64  # for the distributional agents
 
 
-def train(name: str, slip: float, chunks: int = 60, seed: int = 0, **overrides):
-    """Train agent `name` on the cliff walk with slip `slip`: (agent, train state, env params).
-    `overrides` replace SETTINGS fields."""
+def _loop(name: str, slip: float, overrides: dict):
     env, params = cliffwalk.CliffWalk(), cliffwalk.CliffParams(slip=slip)
     quantiles = {} if agents.fixed_fields(name).get("n_quantiles") == 1 else {"n_quantiles": N_QUANTILES}
     loop_fields, agent_fields = split_settings({**SETTINGS, **quantiles, **overrides})
     agent = agents.make(name, env, params, **agent_fields)
-    loop = Loop(env, params, agent, LoopConfig(**loop_fields))
+    return agent, Loop(env, params, agent, LoopConfig(**loop_fields)), params
+
+
+def train(name: str, slip: float, chunks: int = 60, seed: int = 0, **overrides):
+    """Train agent `name` on the cliff walk with slip `slip`: (agent, train state, env params).
+    `overrides` replace SETTINGS fields."""
+    agent, loop, params = _loop(name, slip, overrides)
     ts = loop.init(jax.random.PRNGKey(seed))
     chunk = jax.jit(loop.train_chunk, static_argnums=1)
     for _ in range(chunks):
         ts, _ = chunk(ts, 250)
     return agent, ts.agent, params
+
+
+def train_seeds(name: str, slip: float, seeds: int, chunks: int = 60, **overrides):
+    """`train` of seeds 0 .. seeds-1 in one program (a jax.vmap over the seeds): (agent, the train
+    state of each seed, env params). A seed's numbers differ from its `train` run's (another
+    program), its outcome is as likely."""
+    agent, loop, params = _loop(name, slip, overrides)
+    ts = jax.vmap(loop.init)(jax.vmap(jax.random.PRNGKey)(jax.numpy.arange(seeds)))
+    chunk = jax.jit(jax.vmap(loop.train_chunk, in_axes=(0, None)), static_argnums=1)
+    for _ in range(chunks):
+        ts, _ = chunk(ts, 250)
+    return agent, [jax.tree.map(lambda x, i=i: x[i], ts.agent) for i in range(seeds)], params
 
 
 def run(name: str, slip: float, chunks: int, seed: int) -> dict:

@@ -131,11 +131,14 @@ def test_differentiable_parts_write_results_and_a_rerun_keeps_them(tmp_path, cap
     assert "sensitivity: kept" in out and "worst case: kept" in out
     assert again["sensitivity"] == saved["sensitivity"] and again["worst_case"] == saved["worst_case"]
 
-    # other --keys for the sensitivity alone: it is redone, and the worst case is kept as it was
+    # another --grid for the sensitivity alone: it is redone, and the worst case is kept as it was
+    # (the grid, not --keys: the same shapes, so the gradient comes from the tests' compilation cache)
     argv[argv.index("worst-case")] = "sensitivity"
-    other = ablations.main([a if a != "2" else "3" for a in argv])
+    argv[argv.index("--grid") + 1] = "4"
+    other = ablations.main(argv)
     assert "sensitivity: kept" not in capsys.readouterr().out
-    assert other["sensitivity"]["pedestrian_crossing"]["fixed"]["rollouts"]["gradient"] == 3
+    assert other["sensitivity"]["pedestrian_crossing"]["fixed"]["rollouts"] == {"gradient": 2, "grid_sweep": 2 * 4 * 4}
     saved_again = json.loads((tmp_path / "ablations.json").read_text())
     assert saved_again["worst_case"] == saved["worst_case"]
-    assert saved_again["part_args"]["worst_case"]["keys"] == "2" and saved_again["part_args"]["sensitivity"]["keys"] == "3"
+    assert saved_again["part_args"]["worst_case"] == saved["part_args"]["worst_case"]
+    assert saved_again["part_args"]["sensitivity"]["grid"] == "4"

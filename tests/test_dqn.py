@@ -2,7 +2,7 @@ import jax
 import numpy as np
 import pytest
 
-from benchmarks.cliffwalk import SETTINGS, train
+from benchmarks.cliffwalk import SETTINGS, train, train_seeds
 from jaxocc import agents
 from jaxocc.agents import dqn, sac
 from jaxocc.agents.networks import DiscreteQuantileNetwork
@@ -12,7 +12,7 @@ from jaxocc.training.loop import LoopConfig
 CLIFF = cliffwalk.CliffWalk()
 # The mean-valued agents' tests train half of benchmarks.cliffwalk's 60 chunks of 250 vector steps
 # (120k env steps): their paths and values are reached by then, in half the CI time. CQR-DQN's
-# test keeps all 60: at 30 its greedy path had not reached the goal yet (measured).
+# test keeps all 60: at 30 its greedy path had not reached the goal yet (measured, seed 0).
 TEST_CHUNKS = 30
 
 
@@ -82,11 +82,16 @@ def test_mean_valued_agents_take_the_paper_paths_and_learn_the_optimal_values(na
 @pytest.mark.slow
 def test_cqr_dqn_keeps_a_row_of_margin_where_the_mean_goes_along_the_cliff():
     """At p = 0.01 maximising the mean takes path 1 (above); valuing by q_1 takes path 2, and
-    q_1 at S lies below the mean-optimal value (it sees the risk of a fall)."""
-    agent, ts, params = train("cqr-dqn-pi", 0.01)
-    path = CLIFF.greedy_path(lambda o: agent.greedy(ts.params, o), params)
-    assert cliffwalk.path_kind(path, params) == 2
+    q_1 at S lies below the mean-optimal value (it sees the risk of a fall). Over three seeds
+    (one vmapped program): one seed alone is not a stable test, its path changed with the
+    machine (seed 0 stood at S on one machine and took path 2 on another, seeds 1-3 took path 2
+    on both), so at least two of three take path 2 and none goes along the cliff."""
+    agent, states, params = train_seeds("cqr-dqn-pi", 0.01, 3)
     start = CLIFF.obs(CLIFF.initial_state(None, params), params)
-    q1 = np.asarray(agent.values(ts.params, start))
     optimal = cliffwalk.optimal_values(params, gamma=SETTINGS["gamma"])[params.rows - 1, 0]
-    assert q1.max() < optimal.max() - 1.0
+    paths = []
+    for ts in states:
+        paths.append(cliffwalk.path_kind(CLIFF.greedy_path(lambda o, ts=ts: agent.greedy(ts.params, o), params), params))
+        q1 = np.asarray(agent.values(ts.params, start))
+        assert q1.max() < optimal.max() - 1.0
+    assert 1 not in paths and paths.count(2) >= 2, paths

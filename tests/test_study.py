@@ -13,7 +13,8 @@ from conftest import refused
 from benchmarks import study
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-# 2,000 env steps of 2 envs: four chunks of 500, a checkpoint after each.
+# 2,000 env steps of 2 envs: four chunks of 500, a checkpoint after each. The trained runs are
+# DQN's: the runner does not care which agent it trains, and DQN compiles fastest.
 TINY = ["--scenes", "curved_road", "--steps", "2000", "--set", "num_envs=2", "--checkpoint-every", "500",
         "--eval-steps", "200", "--no-progress", "--poll", "0.2"]
 
@@ -30,10 +31,10 @@ def _index(out):
 @pytest.mark.slow
 def test_a_killed_study_resumes_and_never_trains_a_finished_run_twice(tmp_path):
     out = tmp_path / "s"
-    args = ["--agents", "qr-dqn", "--seeds", "2", "--jobs", "2", "--out", str(out), *TINY]
+    args = ["--agents", "dqn", "--seeds", "2", "--jobs", "2", "--out", str(out), *TINY]
     proc = subprocess.Popen([sys.executable, "-m", "benchmarks.study", *args], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    ckpt = out / "curved_road" / "qr-dqn" / "seed0" / "checkpoint.msgpack"
+    ckpt = out / "curved_road" / "dqn" / "seed0" / "checkpoint.msgpack"
     deadline = time.time() + 600
     while not ckpt.exists() and time.time() < deadline:
         time.sleep(0.5)
@@ -49,11 +50,11 @@ def test_a_killed_study_resumes_and_never_trains_a_finished_run_twice(tmp_path):
     assert [r["status"] for r in runs] == ["done", "done"]
     for r in runs:
         assert r["env_steps"] == 2000 and r["evaluation"]["steps"] > 0
-        assert r["command"].startswith("python -m jaxocc.train --agent qr-dqn --scenario curved_road --seed")
+        assert r["command"].startswith("python -m jaxocc.train --agent dqn --scenario curved_road --seed")
         steps = [json.loads(line)["env_steps"] for line in
                  (pathlib.Path(r["folder"]) / "metrics.jsonl").read_text().splitlines()]
         assert steps == [500, 1000, 1500, 2000]  # resumed from its checkpoint, no chunk twice
-    log0 = (out / "curved_road" / "qr-dqn" / "seed0" / "train.log").read_text()
+    log0 = (out / "curved_road" / "dqn" / "seed0" / "train.log").read_text()
     assert "--resume" in log0
     logs = {r["log"]: pathlib.Path(r["log"]).read_text() for r in runs}
     shipped = tmp_path / "ship"
@@ -61,30 +62,30 @@ def test_a_killed_study_resumes_and_never_trains_a_finished_run_twice(tmp_path):
     assert again.returncode == 0 and "2 of 2 runs done" in again.stdout
     assert {k: pathlib.Path(k).read_text() for k in logs} == logs
     for k in (0, 1):
-        files = sorted(p.name for p in (shipped / "curved_road" / "qr-dqn" / f"seed{k}").iterdir())
+        files = sorted(p.name for p in (shipped / "curved_road" / "dqn" / f"seed{k}").iterdir())
         assert files == ["eval.json", "metrics.jsonl", "policy-seed0.msgpack", "run.json", "train.log"]
     # A fresh clone has the shipped runs but not the study folder: the same grid into a new --out
     # takes them back from --ship and trains nothing.
     fresh = tmp_path / "fresh"
     adopted = _study(*[a if a != str(out) else str(fresh) for a in args], "--ship", str(shipped))
     assert adopted.returncode == 0 and "2 of 2 runs done" in adopted.stdout, adopted.stdout + adopted.stderr
-    assert adopted.stdout.count("shipped already: qr-dqn/curved_road/seed") == 2
+    assert adopted.stdout.count("shipped already: dqn/curved_road/seed") == 2
     assert not list(fresh.rglob("checkpoint.msgpack"))  # nothing trained
     for k in (0, 1):
-        assert ((fresh / "curved_road" / "qr-dqn" / f"seed{k}" / "policy-seed0.msgpack").read_bytes()
-                == (shipped / "curved_road" / "qr-dqn" / f"seed{k}" / "policy-seed0.msgpack").read_bytes())
+        assert ((fresh / "curved_road" / "dqn" / f"seed{k}" / "policy-seed0.msgpack").read_bytes()
+                == (shipped / "curved_road" / "dqn" / f"seed{k}" / "policy-seed0.msgpack").read_bytes())
 
 
 @pytest.mark.slow
 def test_a_failed_run_is_reported_with_its_log_and_the_others_finish(tmp_path):
     out = tmp_path / "s"
-    args = ["--agents", "qr-dqn", "--seeds", "2", "--jobs", "1", "--out", str(out), *TINY]
-    bad = out / "curved_road" / "qr-dqn" / "seed1"
+    args = ["--agents", "dqn", "--seeds", "2", "--jobs", "1", "--out", str(out), *TINY]
+    bad = out / "curved_road" / "dqn" / "seed1"
     bad.mkdir(parents=True)
     (bad / "checkpoint.msgpack").write_bytes(b"\x00 not a checkpoint")  # its resume fails
     done = _study(*args)
     assert done.returncode == 1
-    assert "FAILED qr-dqn/curved_road/seed1" in done.stdout and "checkpoint" in done.stdout
+    assert "FAILED dqn/curved_road/seed1" in done.stdout and "checkpoint" in done.stdout
     runs = {r["seed"]: r for r in _index(out)["runs"]}
     assert runs[0]["status"] == "done" and runs[1]["status"] == "failed"
     assert runs[1]["returncode"] == 2 and "checkpoint" in runs[1]["log_tail"]
@@ -158,15 +159,15 @@ def test_the_grid_runs_as_ray_tasks_and_a_killed_run_resumes(tmp_path):
     out = tmp_path / "s"
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        args = ["--agents", "qr-dqn", "--seeds", "2", "--ray", "auto", "--out", str(out), *TINY]
+        args = ["--agents", "dqn", "--seeds", "2", "--ray", "auto", "--out", str(out), *TINY]
         # Kill seed 0's training process mid-way: the study reports it failed, the other finishes.
-        folder = out / "curved_road" / "qr-dqn" / "seed0"
+        folder = out / "curved_road" / "dqn" / "seed0"
         killer = subprocess.Popen([sys.executable, "-c", (
             "import pathlib, subprocess, time\n"
             f"p = pathlib.Path({str(folder / 'checkpoint.msgpack')!r})\n"
             "end = time.time() + 600\n"
             "while not p.exists() and time.time() < end: time.sleep(0.2)\n"
-            f"subprocess.run(['pkill', '-f', 'jaxocc.train --agent qr-dqn --scenario curved_road --seed 0 '])\n")])
+            f"subprocess.run(['pkill', '-f', 'jaxocc.train --agent dqn --scenario curved_road --seed 0 '])\n")])
         assert study.main(args) == 1
         killer.wait(timeout=60)
         runs = {r["seed"]: r for r in _index(out)["runs"]}
