@@ -16,9 +16,11 @@ statistics: see its doc.
 
     (obs, state), log = stepwise(env, params, act, reset_keys, key, steps, record)
 
-is rollout's result (the same keys, the same log), driven from Python one step at a time: the
-env's batched reset and step are compiled once per env (`batched`) and shared by every policy
-driven through it, and only act is compiled per call. Where many policies are evaluated on one
+is rollout's result (the same keys, the same env program), driven from Python one step at a
+time: the env's batched reset and step are compiled once per env (`batched`) and shared by every
+policy driven through it, and only act is compiled per call. The log is rollout's to the bit for
+a simple act; a network compiled apart from the env may round its outputs differently from the
+same network fused with it, so a greedy choice on a knife edge can flip (docs/api.md). Where many policies are evaluated on one
 scene (Table 1, the SUMO replays) this saves one env compilation per policy.
 """
 from __future__ import annotations
@@ -96,7 +98,7 @@ def batched(env, params) -> tuple:
 
 def stepwise(env, params, act: Callable, reset_keys, key, steps: int, record: Callable | None = None):
     """rollout(env, params, act, reset_keys, key, steps, record), step by step from Python with
-    the env's shared compiled program (`batched`): see the module doc. Do not jit it."""
+    the env's shared compiled program (`batched`); the same keys. See the module doc. Do not jit it."""
     record = record or fields()
     reset, step = batched(env, params)
     act = jax.jit(act)
