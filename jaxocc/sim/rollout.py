@@ -18,10 +18,11 @@ statistics: see its doc.
 
 is rollout's result (the same keys, the same env program), driven from Python one step at a
 time: the env's batched reset and step are compiled once per env (`batched`) and shared by every
-policy driven through it, and only act is compiled per call. The log is rollout's to the bit for
-a simple act; a network compiled apart from the env may round its outputs differently from the
-same network fused with it, so a greedy choice on a knife edge can flip (docs/api.md). Where many policies are evaluated on one
-scene (Table 1, the SUMO replays) this saves one env compilation per policy.
+policy driven through it, and only act is compiled per call. Where many policies are evaluated
+on one scene (Table 1, the SUMO replays) this saves one env compilation per policy. The log is
+rollout's to the bit for a simple act; a network compiled apart from the env may round its
+outputs differently from the same network fused with it, so a greedy choice on a knife edge can
+flip (docs/api.md).
 """
 from __future__ import annotations
 
@@ -90,7 +91,8 @@ def batched(env, params) -> tuple:
     """(reset, step) of env at params, jitted and batched: reset(keys (B,)) -> (obs, states);
     step(keys (B,), states, actions (B, ...)) -> (obs, states, reward, terminated, truncated,
     info), auto-resetting. Compiled once per (equal) env and params: params are constants of the
-    program, as in a jitted rollout, so its numbers are rollout's to the last bit."""
+    program, as in a jitted rollout, so the env's numbers are rollout's to the last bit (a policy's,
+    compiled apart, may not be: see the module doc)."""
     reset = jax.jit(jax.vmap(lambda k: env.reset(k, params)))
     step = jax.jit(jax.vmap(lambda k, s, a: env.step(k, s, a, params)))
     return reset, step
