@@ -4,14 +4,15 @@ An `Episode` names a policy (a planner or an exported policy file), a scene, a d
 and an episode index; its scene is drawn by the JAX env from `episode_key(seed, episode)`, so the
 same episode can be replayed in the JAX simulator (`jax_episodes`) for a paired comparison.
 
-`run` hands episodes to worker processes and appends each finished episode's record to a JSONL
-file as it arrives. A rerun with the same file skips the episodes already there, so a killed run
+`run` hands episodes to worker processes (each kept to the policies it has compiled) and appends
+each finished episode's record to a JSONL file as it arrives. A rerun with the same file skips the episodes already there, so a killed run
 resumes without redoing or losing one. A worker that dies (SUMO crashed or was killed) is
 replaced and its episode rerun; a SUMO error inside a worker restarts that worker's SUMO and
 reruns the episode. Either way every episode is counted once.
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import json
 import multiprocessing as mp
@@ -196,6 +197,7 @@ class Pool:
         self.cache = cache
         self.workers = [self._start() for _ in range(workers)]
         self.busy: dict = {}  # worker index -> (Episode, tries)
+        self.last: dict = {}  # worker index -> the policy_key of the last episode it was given
 
     def _start(self):
         parent, child = self.ctx.Pipe()
@@ -222,17 +224,21 @@ class Pool:
                 proc.kill()
 
     def run(self, episodes: Iterable[Episode], on_record: Callable[[dict, "Pool"], None]) -> None:
-        """Evaluate `episodes`, calling on_record(record, pool) for each as it finishes."""
-        todo = [(ep, 0) for ep in episodes]
-        todo.reverse()
+        """Evaluate `episodes`, calling on_record(record, pool) for each as it finishes. A free
+        worker is given an episode by `next_episode` (it keeps to the policy it has compiled)."""
+        todo: dict = {}  # policy_key -> deque of (Episode, tries), in the order given
+        for ep in episodes:
+            todo.setdefault(policy_key(ep), collections.deque()).append((ep, 0))
         while todo or self.busy:
             for i in range(len(self.workers)):
                 if i not in self.busy and todo:
                     if not self.workers[i][0].is_alive():
                         self.workers[i] = self._start()
-                    ep, tries = todo.pop()
+                        self.last.pop(i, None)
+                    ep, tries = next_episode(todo, self.last, i)
                     self.workers[i][1].send(ep)
                     self.busy[i] = (ep, tries)
+                    self.last[i] = policy_key(ep)
             conns = {self.workers[i][1]: i for i in self.busy}
             sentinels = {self.workers[i][0].sentinel: i for i in self.busy}
             for ready in wait(list(conns) + list(sentinels)):
@@ -250,15 +256,35 @@ class Pool:
                     del self.busy[i]
                     self.workers[i][0].join(timeout=5)
                     self.workers[i] = self._start()
+                    self.last.pop(i, None)
                     if tries + 1 >= MAX_TRIES:
                         raise EvaluationError(f"episode {ep.key} killed its SUMO worker {MAX_TRIES} times")
-                    todo.append((ep, tries + 1))
+                    todo.setdefault(policy_key(ep), collections.deque()).appendleft((ep, tries + 1))
                     continue
                 del self.busy[i]
                 status, payload = message
                 if status == "error":
                     raise EvaluationError(f"episode {ep.key} failed in SUMO: {payload}")
                 on_record(payload, self)
+
+
+def policy_key(ep: Episode) -> tuple:
+    """What a worker compiles and keeps for an episode: its policy in its scene and difficulty."""
+    return (ep.policy, ep.digest, ep.scene, ep.difficulty)
+
+
+def next_episode(todo: dict, last: dict, worker: int):
+    """Take the next (Episode, tries) for free `worker` from `todo` ({policy_key: deque}, emptied
+    groups removed): from the policy it ran last if any is left, else from the first policy no
+    other worker ran last, else from the first left. So each worker compiles about its share of
+    the policies instead of every one of them."""
+    others = {k for w, k in last.items() if w != worker}
+    mine = last.get(worker)
+    key = mine if mine in todo else next((k for k in todo if k not in others), next(iter(todo)))
+    item = todo[key].popleft()
+    if not todo[key]:
+        del todo[key]
+    return item
 
 
 def run(episodes: list, out, workers: int = 2, cache=None, on_record=None) -> list:

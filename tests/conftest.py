@@ -1,4 +1,5 @@
 import atexit
+import functools
 import os
 import shutil
 import tempfile
@@ -46,9 +47,15 @@ def box(x, y, yaw, hl, hw):
     return jnp.array([x, y, yaw, hl, hw], jnp.float32)
 
 
+@functools.lru_cache(maxsize=None)
+def jitted_step_env(env):
+    """env.step_env jitted once per env (envs are equal, and hash, by layout)."""
+    return jax.jit(env.step_env)
+
+
 def rollout(env, params, key, actions):
     """Python loop of a jitted env.step_env from env.reset(key): lists of obs, rewards, dones, infos."""
-    step = jax.jit(env.step_env)
+    step = jitted_step_env(env)
     obs, state = env.reset(key, params)
     out = {"obs": [obs], "reward": [], "done": [], "info": [], "state": [state]}
     for a in actions:

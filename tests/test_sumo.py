@@ -2,6 +2,7 @@
 Gymnasium adapter, worker evaluation with resume and a killed worker, and bad input."""
 from __future__ import annotations
 
+import collections
 import json
 import os
 import pathlib
@@ -252,6 +253,27 @@ def test_gymnasium_check_env_passes(sumo_env):
 # ------------------------------------------------------------------------- evaluation
 def _episodes(n, name="fixed", scene="curved_road"):
     return [evaluation.Episode(name, name, scene, 5, 0, i) for i in range(n)]
+
+
+def test_each_worker_keeps_to_its_policies_so_fewer_compile_each():
+    # Three policies of three episodes, two workers freed in turn: the first two policies go to one
+    # worker each, the last is shared once the others run dry (4 compilations, where handing out
+    # the episodes in order made each worker compile all three: 6).
+    eps = [ep for name in ("aware", "naive", "fixed") for ep in _episodes(3, name)]
+    todo = {}
+    for ep in eps:
+        todo.setdefault(evaluation.policy_key(ep), collections.deque()).append((ep, 0))
+    last, given = {}, []
+    while todo:
+        worker = len(given) % 2
+        ep, tries = evaluation.next_episode(todo, last, worker)
+        last[worker] = evaluation.policy_key(ep)
+        given.append((worker, ep.name, ep.episode))
+    assert [g for g in given if g[0] == 0] == [(0, "aware", 0), (0, "aware", 1), (0, "aware", 2), (0, "fixed", 0),
+                                               (0, "fixed", 2)]
+    assert [g for g in given if g[0] == 1] == [(1, "naive", 0), (1, "naive", 1), (1, "naive", 2), (1, "fixed", 1)]
+    assert len({(w, name) for w, name, _ in given}) == 4
+    assert sorted((name, i) for _, name, i in given) == sorted((ep.name, ep.episode) for ep in eps)
 
 
 @pytest.mark.slow

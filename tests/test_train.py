@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from conftest import refused
 from jaxocc import training
 from jaxocc.agents import policies
 from jaxocc.training.checkpoints import load_checkpoint
@@ -142,10 +143,7 @@ def test_seeds_sharded_over_two_devices_equal_the_unsharded_run(tmp_path):
     (["--agent", "dqn", "--set", "polyak=0.1"], "polyak: not dqn-family settings"),
 ])
 def test_bad_input_gets_a_clear_error(tmp_path, capsys, argv, message):
-    with pytest.raises(SystemExit) as exit_info:
-        main(argv + ["--out", str(tmp_path / "x"), "--no-progress"])
-    assert exit_info.value.code == 2
-    assert message in capsys.readouterr().err
+    assert message in refused(main, argv + ["--out", str(tmp_path / "x"), "--no-progress"], capsys)
     assert not (tmp_path / "x").exists()
 
 
