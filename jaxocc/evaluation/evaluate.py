@@ -12,6 +12,7 @@ every seed, so a long evaluation loses nothing done.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import pathlib
@@ -35,9 +36,16 @@ def evaluation_log(act: Callable, env, env_params, steps: int, num_envs: int, ke
     with the `extra` info fields too (e.g. "progress", "lateral_offset": the ego's s and l)."""
     k_reset, k_run = jax.random.split(key)
     record = rollout.fields(*LOG_FIELDS, *extra)
-    _, log = rollout.stepwise(env, env_params, lambda obs, _: act(obs), jax.random.split(k_reset, num_envs), k_run,
+    _, log = rollout.stepwise(env, env_params, _keyless(act), jax.random.split(k_reset, num_envs), k_run,
                               math.ceil(steps / num_envs), record)
     return jax.device_get(log)
+
+
+@functools.lru_cache(maxsize=8)
+def _keyless(act: Callable) -> Callable:
+    """act(obs) as rollout's act(obs, key), one function per act: the seeds of one `evaluate` (the
+    same act) reuse its compiled program instead of compiling it again for a new lambda."""
+    return lambda obs, _: act(obs)
 
 
 def evaluate(policy: str, scenario: str, steps: int = 10_000, seeds: int = 1, num_envs: int = 64,
