@@ -5,8 +5,8 @@ and an episode index; its scene is drawn by the JAX env from `episode_key(seed, 
 same episode can be replayed in the JAX simulator (`jax_episodes`) for a paired comparison.
 
 `run` hands episodes to worker processes (each kept to the policies it has compiled) and appends
-each finished episode's record to a JSONL file as it arrives. A rerun with the same file skips the episodes already there, so a killed run
-resumes without redoing or losing one. A worker that dies (SUMO crashed or was killed) is
+each finished episode's record to a JSONL file as it arrives. A rerun with the same file skips
+the episodes already there, so a killed run resumes without redoing or losing one. A worker that dies (SUMO crashed or was killed) is
 replaced and its episode rerun; a SUMO error inside a worker restarts that worker's SUMO and
 reruns the episode. Either way every episode is counted once.
 """
@@ -226,9 +226,7 @@ class Pool:
     def run(self, episodes: Iterable[Episode], on_record: Callable[[dict, "Pool"], None]) -> None:
         """Evaluate `episodes`, calling on_record(record, pool) for each as it finishes. A free
         worker is given an episode by `next_episode` (it keeps to the policy it has compiled)."""
-        todo: dict = {}  # policy_key -> deque of (Episode, tries), in the order given
-        for ep in episodes:
-            todo.setdefault(policy_key(ep), collections.deque()).append((ep, 0))
+        todo = by_policy(episodes)
         while todo or self.busy:
             for i in range(len(self.workers)):
                 if i not in self.busy and todo:
@@ -271,6 +269,14 @@ class Pool:
 def policy_key(ep: Episode) -> tuple:
     """What a worker compiles and keeps for an episode: its policy in its scene and difficulty."""
     return (ep.policy, ep.digest, ep.scene, ep.difficulty)
+
+
+def by_policy(episodes: Iterable[Episode]) -> dict:
+    """{policy_key: deque of (Episode, tries=0)}, in the order given: the queue `next_episode` takes from."""
+    todo: dict = {}
+    for ep in episodes:
+        todo.setdefault(policy_key(ep), collections.deque()).append((ep, 0))
+    return todo
 
 
 def next_episode(todo: dict, last: dict, worker: int):

@@ -2,7 +2,6 @@
 Gymnasium adapter, worker evaluation with resume and a killed worker, and bad input."""
 from __future__ import annotations
 
-import collections
 import json
 import os
 import pathlib
@@ -260,9 +259,7 @@ def test_each_worker_keeps_to_its_policies_so_fewer_compile_each():
     # worker each, the last is shared once the others run dry (4 compilations, where handing out
     # the episodes in order made each worker compile all three: 6).
     eps = [ep for name in ("aware", "naive", "fixed") for ep in _episodes(3, name)]
-    todo = {}
-    for ep in eps:
-        todo.setdefault(evaluation.policy_key(ep), collections.deque()).append((ep, 0))
+    todo = evaluation.by_policy(eps)
     last, given = {}, []
     while todo:
         worker = len(given) % 2
