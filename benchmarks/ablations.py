@@ -184,7 +184,7 @@ def plot_sensitivity(path, results):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--parts", nargs="+", default=list(PARTS), help=f"any of: {', '.join(PARTS)}")
     parser.add_argument("--scenes", nargs="+", default=list(SCENES))
     parser.add_argument("--policies", nargs="+", default=None, help="planners and shipped agents (default: all)")

@@ -65,7 +65,7 @@ def check(rows: list, last: int, window: int) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="*", type=pathlib.Path, help="run folders (default: every shipped seed 0)")
     parser.add_argument("--last", type=int, default=100_000, help="env steps at the end of the run")
     parser.add_argument("--window", type=int, default=25_000, help="env steps per printed window")

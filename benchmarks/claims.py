@@ -179,7 +179,7 @@ def report(simulator: str, scene: str, claims: dict) -> list[str]:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--jax", default=str(DEFAULT_JAX), help="a table1_jax.json, or none")
     parser.add_argument("--sumo", default=str(DEFAULT_SUMO), help="a table1_sumo.json, or none")
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
@@ -188,6 +188,9 @@ def main(argv=None):
     try:
         if not sources:
             raise ValueError("--jax none and --sumo none leave no table to read")
+        if args.out.is_dir():
+            raise ValueError(f"--out {args.out} is a folder: name the JSON file to write, "
+                             f"e.g. {args.out / 'claims.json'}")
         check_writable(args.out.parent)
         tables = {sim: read_rows(path, sim) for sim, path in sources.items()}
     except ValueError as e:

@@ -89,7 +89,7 @@ def run(name: str, slip: float, chunks: int, seed: int) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--agents", nargs="+", default=["dqn", "qr-dqn", "cqr-dqn-pi", "cqr-dqn-tau"])
     parser.add_argument("--slips", nargs="+", type=float, default=[0.1, 0.01])
     parser.add_argument("--chunks", type=int, default=60, help="chunks of 250 vector steps of 16 envs")

@@ -23,9 +23,10 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from jaxocc.agents.policies import policy_for  # noqa: E402
+from jaxocc.agents.policies import PolicyFileError, policy_for  # noqa: E402
 from jaxocc.evaluation import evaluate  # noqa: E402
 from jaxocc.evaluation.table import AGENTS, PLANNERS, policy_path, shipped_seeds  # noqa: E402
+from jaxocc.files import check_writable  # noqa: E402
 from jaxocc.sim.env import make  # noqa: E402
 from jaxocc.sim.scenes import SCENES  # noqa: E402
 
@@ -122,17 +123,26 @@ def plot_behaviour(checkpoints: pathlib.Path, path: pathlib.Path, steps: int) ->
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoints", type=pathlib.Path, default=DEFAULT_CHECKPOINTS)
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
     parser.add_argument("--episodes-steps", type=int, default=3000, help="env steps per behaviour panel")
     args = parser.parse_args(argv)
     if args.episodes_steps <= 0:
         parser.error("--episodes-steps must be > 0")
+    if not args.checkpoints.is_dir():
+        parser.error(f"--checkpoints {args.checkpoints}: no such folder (the shipped agents are in checkpoints/)")
+    try:
+        check_writable(args.out)
+    except ValueError as e:
+        parser.error(str(e))
     args.out.mkdir(parents=True, exist_ok=True)
     n = plot_training_curves(args.checkpoints, args.out / "training_curves.png")
     print(f"wrote {args.out / 'training_curves.png'} ({n} runs)")
-    names = plot_behaviour(args.checkpoints, args.out / "behaviour.png", args.episodes_steps)
+    try:
+        names = plot_behaviour(args.checkpoints, args.out / "behaviour.png", args.episodes_steps)
+    except PolicyFileError as e:
+        parser.exit(2, f"error: {e}\n")
     print(f"wrote {args.out / 'behaviour.png'} ({', '.join(names)})")
 
 

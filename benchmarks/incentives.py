@@ -237,7 +237,7 @@ def markdown(threats, clear) -> str:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--gamma", type=float, default=0.95, help="the agents' discount (default 0.95)")
     parser.add_argument("--jam", type=float, default=None,
                         help="s from the threat until the jam clears (default: the layout's clear_time_range middle)")
@@ -245,6 +245,9 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if not 0.0 < args.gamma < 1.0:
         parser.error("--gamma must be in (0, 1)")
+    if args.jam is not None and not 0.0 <= args.jam < math.inf:
+        parser.error(f"--jam must be a finite number of seconds >= 0 (the jam clears that long after the threat "
+                     f"appears), got {args.jam}")
     jam = args.jam
     if jam is None:
         lo, hi = jaxocc.get_layout("curved_road").stopped_vehicle.clear_time_range

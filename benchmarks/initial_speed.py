@@ -57,7 +57,7 @@ def by_bin(v0, collided, edges) -> list[dict]:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", required=True, help=f"of: {', '.join(SCENES)}")
     parser.add_argument("--policies", nargs="+", required=True, help="planner names or exported policy files")
     parser.add_argument("--episodes", type=int, default=512)

@@ -2,13 +2,15 @@
 
     python -m benchmarks.study [--agents qr-dqn cqr-dqn-pi ...] [--scenes curved_road ...]
         [--seeds 3] [--steps 500000] [--set KEY=VALUE ...] [--eval-steps 10000]
-        [--out runs/study] [--ship checkpoints] [--jobs 2] [--ray ADDRESS] [--no-progress]
+        [--out runs/study] [--ship checkpoints [--overwrite]] [--jobs 2] [--ray ADDRESS] [--no-progress]
 
 Each run is `python -m jaxocc.train` of one agent, scene and seed into OUT/SCENE/AGENT/seedK
 (its log in train.log there), then `python -m jaxocc.evaluate` of its policy into eval.json;
 `--ship DIR` copies each done run, without its checkpoint (the replay buffer), to
 DIR/SCENE/AGENT/seedK, and a run DIR already holds from a study of the same grid is copied back
-and counts as done (a fresh clone has checkpoints/ but not runs/).
+and counts as done (a fresh clone has checkpoints/ but not runs/). A DIR/SCENE/AGENT/seedK that
+holds a run of another config (steps, settings, evaluation steps, ...) is never overwritten by
+accident: the study refuses before anything trains, naming both, unless `--overwrite` is given.
 By default the runs go to this machine's cores, one run per core (pinned to it), the rest queued;
 with `--ray ADDRESS` (or `auto`) they are Ray tasks on an existing cluster (`pip install
 '.[cluster]'`; OUT must be on a file system every node sees). A progress table shows each
@@ -20,7 +22,9 @@ killed and rerun with the same command continues each unfinished run from its ch
 never trains a finished one twice; a failed run is reported with the end of its log and does not
 stop the others (a rerun retries it). A study folder written by a different grid, an unknown
 agent or scene, or a Ray address that cannot be reached stops with exit code 2 before anything
-trains.
+trains. One supervisor per OUT (OUT/.jaxocc.lock; a second one exits 2 naming the first). A
+supervisor that ends in any way stops the runs it started (a Ctrl-C, SIGTERM or error marks them
+stopped in study.json; a hard kill ends them through the kernel, `jaxocc.processes`).
 """
 from __future__ import annotations
 
@@ -40,7 +44,8 @@ from rich.live import Live
 from rich.table import Table
 
 from jaxocc import agents
-from jaxocc.files import atomic_write, check_writable
+from jaxocc.files import FolderLock, atomic_write, check_writable
+from jaxocc.processes import child_env
 from jaxocc.sim.scenes import SCENES
 from jaxocc.training.config import RunConfig, parse_settings
 
@@ -89,15 +94,23 @@ def check_grid(args) -> dict:
     for name in ("seeds", "steps", "eval_steps", "checkpoint_every"):
         if getattr(args, name) <= 0:
             raise StudyError(f"--{name.replace('_', '-')} must be > 0, got {getattr(args, name)}")
+    short = [s for s in args.scenes if args.eval_steps < SCENES[s].time_limit]
+    if short:
+        raise StudyError(f"--eval-steps {args.eval_steps} is shorter than one episode of {short[0]} (its time limit "
+                         f"is {SCENES[short[0]].time_limit} steps): every run's evaluation would be refused")
     grid = grid_of(args)
     for agent in args.agents:  # every override must be a setting of every agent (checked by the CLI too)
         RunConfig(agent=agent, settings=tuple(grid["settings"].items())).validate()
+    if args.poll <= 0:
+        raise StudyError(f"--poll must be > 0 seconds, got {args.poll}")
     index = args.out / "study.json"
     if index.exists():
         try:
             old = json.loads(index.read_text())["grid"]
-        except (ValueError, KeyError) as e:
-            raise StudyError(f"{index} is not a study index ({e}); choose another --out") from None
+            if not isinstance(old, dict):
+                raise TypeError(f"its grid is a {type(old).__name__}")
+        except (ValueError, KeyError, TypeError) as e:
+            raise StudyError(f"{index} is not a study index ({type(e).__name__}: {e}); choose another --out") from None
         if old != grid:
             diff = ", ".join(f"{k}: folder {old.get(k)!r}, now {grid[k]!r}" for k in grid if old.get(k) != grid[k])
             raise StudyError(f"{args.out} holds a study of a different grid ({diff}); rerun with the same options "
@@ -130,9 +143,18 @@ def next_command(task: Task, grid: dict) -> list[str] | None:
             for name in ("metrics.jsonl", "run.json"):
                 (task.folder / name).unlink(missing_ok=True)
         return train_command(task, grid)
-    if not (task.folder / "eval.json").exists():
+    if read_evaluation(task.folder) is None:  # missing, or damaged (an empty or torn file): evaluated again
         return eval_command(task, grid)
     return None
+
+
+def read_evaluation(folder: pathlib.Path) -> dict | None:
+    """FOLDER/eval.json, or None where it is missing or not an evaluation."""
+    try:
+        evaluation = json.loads((folder / "eval.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return evaluation if isinstance(evaluation, dict) and isinstance(evaluation.get("summary"), dict) else None
 
 
 def read_progress(task: Task) -> None:
@@ -162,8 +184,9 @@ def write_index(out: pathlib.Path, grid: dict, tasks: list[Task]) -> None:
                "command": " ".join(["python"] + train_command(t, grid)[1:]).replace(" --resume", "")}
         if (t.folder / POLICY).exists():
             row["policy"] = str(t.folder / POLICY)
-        if (t.folder / "eval.json").exists():
-            row["evaluation"] = json.loads((t.folder / "eval.json").read_text()).get("summary")
+        evaluation = read_evaluation(t.folder)
+        if evaluation is not None:
+            row["evaluation"] = evaluation["summary"]
         if t.status == "failed":
             row["log_tail"] = log_tail(t)
         runs.append(row)
@@ -173,7 +196,7 @@ def write_index(out: pathlib.Path, grid: dict, tasks: list[Task]) -> None:
 def ship(task: Task, dest: pathlib.Path) -> pathlib.Path:
     """Copy a done run's policy, log, metrics, config and evaluation (not its checkpoint, which
     holds the replay buffer) to DEST/SCENE/AGENT/seedK; returns that folder."""
-    folder = dest / task.scene / task.agent / f"seed{task.seed}"
+    folder = shipped_folder(task, dest)
     folder.mkdir(parents=True, exist_ok=True)
     for name in SHIPPED_FILES:
         if (task.folder / name).exists():
@@ -181,21 +204,51 @@ def ship(task: Task, dest: pathlib.Path) -> pathlib.Path:
     return folder
 
 
-def adopt_shipped(task: Task, grid: dict, dest: pathlib.Path) -> bool:
-    """Copy back a run that DEST/SCENE/AGENT/seedK holds from an earlier study of the same grid
-    (its agent, scene, seed, steps, checkpoint interval, settings and evaluation steps), so that a
-    fresh clone, which has the shipped runs but not runs/, never trains a shipped run twice.
-    Returns whether it did; a shipped run of other options is left alone and this one trains."""
-    folder = dest / task.scene / task.agent / f"seed{task.seed}"
+def shipped_folder(task: Task, dest: pathlib.Path) -> pathlib.Path:
+    return dest / task.scene / task.agent / f"seed{task.seed}"
+
+
+def shipped_difference(task: Task, grid: dict, folder: pathlib.Path) -> str | None:
+    """How the run shipped in `folder` differs from `task` of `grid` (its agent, scene, seed,
+    steps, checkpoint interval, settings and evaluation steps): None where it is the same run,
+    else what differs (or that the folder holds no readable run)."""
     try:
         config = json.loads((folder / "run.json").read_text())["config"]
         evaluation = json.loads((folder / "eval.json").read_text())
+        if not isinstance(config, dict) or not isinstance(evaluation, dict):
+            raise TypeError("not a run")
     except (OSError, ValueError, KeyError, TypeError):
-        return False
+        return "no readable run.json and eval.json"
+    if not (folder / POLICY).exists():
+        return f"no {POLICY}"
     wanted = {"agent": task.agent, "scenario": task.scene, "seed": task.seed, "steps": grid["steps"],
               "checkpoint_every": grid["checkpoint_every"], "settings": grid["settings"]}
-    if (not (folder / POLICY).exists() or any(config.get(k) != v for k, v in wanted.items())
-            or evaluation.get("steps_per_seed") != grid["eval_steps"]):
+    diffs = [f"{k} {config.get(k)!r} (this study: {v!r})" for k, v in wanted.items() if config.get(k) != v]
+    if evaluation.get("steps_per_seed") != grid["eval_steps"]:
+        diffs.append(f"eval steps {evaluation.get('steps_per_seed')!r} (this study: {grid['eval_steps']!r})")
+    return "; ".join(diffs) or None
+
+
+def ship_conflicts(tasks: list[Task], grid: dict, dest: pathlib.Path) -> list[str]:
+    """The runs `--ship DEST` would overwrite: a folder there holding any files that are not
+    the same run of this grid (`shipped_difference`). One line each."""
+    out = []
+    for task in tasks:
+        folder = shipped_folder(task, dest)
+        if folder.is_dir() and any(folder.iterdir()):
+            why = shipped_difference(task, grid, folder)
+            if why is not None:
+                out.append(f"{folder} holds a run of {why}")
+    return out
+
+
+def adopt_shipped(task: Task, grid: dict, dest: pathlib.Path) -> bool:
+    """Copy back a run that DEST/SCENE/AGENT/seedK holds from an earlier study of the same grid
+    (`shipped_difference` None), so that a fresh clone, which has the shipped runs but not runs/,
+    never trains a shipped run twice. Returns whether it did; a shipped run of other options is
+    left alone and this one trains."""
+    folder = shipped_folder(task, dest)
+    if shipped_difference(task, grid, folder) is not None:
         return False
     for name in SHIPPED_FILES:
         if (folder / name).exists():
@@ -221,7 +274,7 @@ class LocalPool:
         log.flush()
         # Pinned by taskset (a preexec_fn would run Python in a fork of this JAX process).
         pin = ["taskset", "-c", str(self.cores[slot])] if shutil.which("taskset") else []
-        proc = subprocess.Popen(pin + cmd, stdout=log, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen(pin + cmd, stdout=log, stderr=subprocess.STDOUT, env=child_env())
         log.close()
         self.running[slot] = (task, proc)
 
@@ -320,10 +373,16 @@ def progress_table(tasks: list[Task], total_steps: int) -> Table:
     return table
 
 
-def run_study(args, grid: dict, pool) -> list[Task]:
-    # Seed by seed: every agent's seed 0 first, so a partial study already covers the grid.
-    tasks = [Task(a, s, k, args.out / s / a / f"seed{k}") for k in grid["seeds"] for s in args.scenes
-             for a in args.agents]
+def tasks_of(args, grid: dict) -> list[Task]:
+    """The grid's runs, seed by seed: every agent's seed 0 first, so a partial study already
+    covers the grid."""
+    return [Task(a, s, k, args.out / s / a / f"seed{k}") for k in grid["seeds"] for s in args.scenes
+            for a in args.agents]
+
+
+def run_study(args, grid: dict, pool, tasks: list[Task]) -> list[Task]:
+    """Run `tasks` on `pool` until each is done or failed. However the supervisor ends (Ctrl-C,
+    SIGTERM, an error), the runs it started are stopped, each resumable, and marked so."""
     for t in tasks:
         t.folder.mkdir(parents=True, exist_ok=True)
         if args.ship and next_command(t, grid) is not None and adopt_shipped(t, grid, args.ship):
@@ -366,11 +425,12 @@ def run_study(args, grid: dict, pool) -> list[Task]:
             if live:
                 live.update(progress_table(tasks, grid["steps"]))
             time.sleep(args.poll)
-    except KeyboardInterrupt:
+    except BaseException as e:  # Ctrl-C, SIGTERM or an error of the supervisor's own: no orphaned run
         for task in pool.stop():
             task.status = "stopped"
         write_index(args.out, grid, tasks)
-        say("stopped: rerun the same command to resume")
+        say("stopped: rerun the same command to resume" if isinstance(e, KeyboardInterrupt)
+            else f"the study stopped on {type(e).__name__}: {e}; its runs are stopped, each resumable")
         raise
     finally:
         if live:
@@ -380,7 +440,7 @@ def run_study(args, grid: dict, pool) -> list[Task]:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--agents", nargs="+", default=list(agents.AGENTS))
     parser.add_argument("--scenes", nargs="+", default=list(SCENES))
     parser.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 of each agent and scene")
@@ -391,6 +451,8 @@ def main(argv=None):
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
     parser.add_argument("--ship", type=pathlib.Path, default=None, metavar="DIR",
                         help="copy each done run (not its checkpoint) to DIR/SCENE/AGENT/seedK")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="let --ship replace runs in DIR of another config (refused otherwise)")
     parser.add_argument("--jobs", type=int, default=None, help="runs at once (default: this machine's cores, "
                         "or the cluster's CPUs with --ray)")
     parser.add_argument("--ray", default=None, metavar="ADDRESS", help="run on this Ray cluster ('auto': the local one)")
@@ -404,13 +466,27 @@ def main(argv=None):
         grid = check_grid(args)
         if args.jobs is not None and args.jobs <= 0:
             raise StudyError(f"--jobs must be > 0, got {args.jobs}")
-        pool = RayPool(args.ray, args.jobs) if args.ray else LocalPool(args.jobs or len(os.sched_getaffinity(0)))
-    except (StudyError, ValueError) as e:
+        tasks = tasks_of(args, grid)
+        conflicts = ship_conflicts(tasks, grid, args.ship) if args.ship and not args.overwrite else []
+        if conflicts:
+            shown = "\n  ".join(conflicts[:8]) + (f"\n  ... and {len(conflicts) - 8} more" if len(conflicts) > 8 else "")
+            raise StudyError(f"--ship {args.ship} would overwrite {len(conflicts)} shipped run(s) of another config:\n  "
+                             f"{shown}\nship into another folder, or pass --overwrite to replace them")
+        lock = FolderLock(args.out, "python -m benchmarks.study " + " ".join(sys.argv[1:] if argv is None else argv))
+        lock.acquire()
+        try:
+            pool = RayPool(args.ray, args.jobs) if args.ray else LocalPool(args.jobs or len(os.sched_getaffinity(0)))
+        except BaseException:
+            lock.release()
+            raise
+    except (StudyError, ValueError) as e:  # FolderLockedError among them
         parser.exit(2, f"error: {e}\n")
     try:
-        tasks = run_study(args, grid, pool)
+        tasks = run_study(args, grid, pool, tasks)
     except KeyboardInterrupt:
         sys.exit(130)
+    finally:
+        lock.release()
     failed = [t for t in tasks if t.status == "failed"]
     print(f"{sum(t.status == 'done' for t in tasks)} of {len(tasks)} runs done, {len(failed)} failed; "
           f"index: {args.out / 'study.json'}")

@@ -15,8 +15,14 @@ ego's drive (speed and lateral offset at the end of each 1 s step), compared up 
 Records written before eval_sumo recorded lateral offsets (`offsets`) are compared by speed only
 (`offsets_compared` says which).
 Per group it prints the counts and the mismatched episodes, and writes them all to --out (JSON).
-A record whose policy file is missing or has changed since (its SHA-256 differs) is not
-replayed: its group is reported as skipped, with the reason.
+A third column replays the same episodes in JAX with the pedestrians' variety on (the training
+params', `Env.training_params`: the same scenes, the pedestrians' start times and stripes varied):
+the gap of the same policy against a varied JAX walk (`jax_variety_collisions`,
+`gap_vs_variety_points` = SUMO - that, in points), beside the paired gap (`gap_points`).
+A group whose policy file is missing or has changed since (its SHA-256 differs), or whose
+records were made by another simulator, harness or SUMO version (their fingerprint is not this
+code's, `sumo_bridge.evaluation.fingerprint`), is not replayed: it is reported as skipped, with
+the reason. A records file with a line that is not a record is refused (exit 2, its line number).
 """
 from __future__ import annotations
 
@@ -31,7 +37,7 @@ from jaxocc.agents.planners import PLANNERS
 from jaxocc.evaluation.table import file_digest
 from jaxocc.files import atomic_write, check_writable
 from jaxocc.sim.scenes import SCENES
-from sumo_bridge.evaluation import Episode, jax_episodes, read_records, record_key
+from sumo_bridge.evaluation import Episode, fingerprint, jax_episodes, read_records, record_key
 
 
 DEFAULT_RECORDS = pathlib.Path("benchmarks/results/sumo/episodes.jsonl")
@@ -62,17 +68,24 @@ def compare(sumo: dict, jax: dict) -> dict | None:
 
 
 def groups(records: list, names=None, scenes=None) -> dict:
-    """Records grouped by (name, policy, sha256, scene, difficulty, scene seed), sorted by episode."""
+    """Records grouped by (name, policy, sha256, scene, difficulty, scene seed, fingerprint),
+    sorted by episode."""
     out = defaultdict(list)
     for r in records:
         if (names and r["name"] not in names) or (scenes and r["scene"] not in scenes):
             continue
-        out[record_key(r)[:-1]].append(r)  # the key without the episode
+        key = record_key(r)
+        out[key[:6] + key[7:]].append(r)  # the key without the episode
     return {k: sorted(v, key=lambda r: r["episode"]) for k, v in sorted(out.items())}
 
 
-def skip_reason(policy: str, digest: str) -> str | None:
-    """Why a group's policy cannot be replayed (None: it can)."""
+def skip_reason(policy: str, digest: str, scene: str, difficulty: int, made_by: str) -> str | None:
+    """Why a group cannot be replayed (None: it can): its policy file is gone or changed, or the
+    simulator, harness or SUMO that made it is not the one here (its fingerprint differs), so a
+    replay here would measure a gap that no one simulator pair produced."""
+    if made_by != fingerprint(scene, difficulty):
+        return (f"made by another simulator, harness or SUMO version (fingerprint {made_by or 'none'}, here "
+                f"{fingerprint(scene, difficulty)}): rerun python -m benchmarks.eval_sumo for these episodes")
     if policy in PLANNERS:
         return None
     path = pathlib.Path(policy)
@@ -84,17 +97,20 @@ def skip_reason(policy: str, digest: str) -> str | None:
 
 
 def analyse(key: tuple, recs: list) -> dict:
-    name, policy, digest, scene, difficulty, seed = key
+    name, policy, digest, scene, difficulty, seed, made_by = key
     row = {"name": name, "policy": policy, "scene": scene, "difficulty": difficulty, "scene_seed": seed,
            "episodes": len(recs)}
-    reason = skip_reason(policy, digest)
+    reason = skip_reason(policy, digest, scene, difficulty, made_by)
     if reason:
         return {**row, "skipped": reason}
-    eps = [Episode(name, policy, scene, difficulty, seed, r["episode"], digest) for r in recs]
+    eps = [Episode(name, policy, scene, difficulty, seed, r["episode"], digest, made_by) for r in recs]
     replayed = jax_episodes(eps)
+    varied = jax_episodes(eps, variety=True)
     diffs = [d for d in (compare(s, j) for s, j in zip(recs, replayed)) if d is not None]
-    return {**row, "sumo_collisions": sum(r["collision"] for r in recs),
-            "jax_collisions": sum(r["collision"] for r in replayed),
+    n, sumo_c = len(recs), sum(r["collision"] for r in recs)
+    jax_c, var_c = sum(r["collision"] for r in replayed), sum(r["collision"] for r in varied)
+    return {**row, "sumo_collisions": sumo_c, "jax_collisions": jax_c, "jax_variety_collisions": var_c,
+            "gap_points": 100.0 * (sumo_c - jax_c) / n, "gap_vs_variety_points": 100.0 * (sumo_c - var_c) / n,
             "both_collided": sum(s["collision"] and j["collision"] for s, j in zip(recs, replayed)),
             "sumo_only": sum(d["collided_in"] == "sumo" for d in diffs),
             "jax_only": sum(d["collided_in"] == "jax" for d in diffs),
@@ -103,7 +119,7 @@ def analyse(key: tuple, recs: list) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--records", type=pathlib.Path, default=DEFAULT_RECORDS, help="an eval_sumo episodes.jsonl")
     parser.add_argument("--names", nargs="+", default=None, help="only these policies (eval_sumo's names)")
     parser.add_argument("--scenes", nargs="+", default=None, help=f"of: {', '.join(SCENES)}")
@@ -120,7 +136,7 @@ def main(argv=None):
         found = groups(read_records(args.records), args.names, args.scenes)
         if not found:
             raise ValueError(f"no episodes in {args.records} match --names {args.names} --scenes {args.scenes}")
-    except ValueError as e:
+    except ValueError as e:  # RecordsError among them
         parser.exit(2, f"error: {e}\n")
     rows = []
     for key, recs in found.items():
@@ -131,7 +147,9 @@ def main(argv=None):
         if "skipped" in row:
             print(f"{head}: skipped, {row['skipped']}")
             continue
-        print(f"{head}: collisions SUMO {row['sumo_collisions']}, JAX {row['jax_collisions']}, both "
+        print(f"{head}: collisions SUMO {row['sumo_collisions']}, JAX {row['jax_collisions']} (gap "
+              f"{row['gap_points']:+.1f} points), JAX with the variety {row['jax_variety_collisions']} (gap "
+              f"{row['gap_vs_variety_points']:+.1f}), both "
               f"{row['both_collided']}; in SUMO only {row['sumo_only']}, in JAX only {row['jax_only']} "
               f"(same drive {row['same_drive']}, drove apart {row['drove_apart']})")
         for d in row["mismatches"]:

@@ -203,7 +203,7 @@ def run_with_devices(n: int, argv) -> dict:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", nargs="+", default=["pedestrian_crossing", "curved_road"])
     parser.add_argument("--batch-sizes", nargs="+", type=int, default=[1, 64, 1024, 4096])
     parser.add_argument("--devices", nargs="+", type=int, default=[1, 2])
@@ -219,6 +219,14 @@ def main(argv=None):
         parser.error("batch sizes, devices, steps and repeats must be > 0")
     if args.sumo_steps <= 0 or args.workers <= 0:
         parser.error("--sumo-steps and --workers must be > 0")
+    cores = os.cpu_count() or 1
+    if max(args.devices) > cores:
+        parser.error(f"--devices {max(args.devices)}: this machine has {cores} CPU cores, so at most {cores} "
+                     "host devices (one per core)")
+    for n in args.devices:
+        if all(b % n for b in args.batch_sizes):
+            parser.error(f"--devices {n} divides none of the --batch-sizes {' '.join(map(str, args.batch_sizes))}: "
+                         "the envs are split evenly over the devices")
     if args.worker:
         print(json.dumps(worker(args)))
         return None

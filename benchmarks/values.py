@@ -186,7 +186,7 @@ def output_stem(out: pathlib.Path, agent: str, scene: str, reference: str, colli
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--policy", help="an exported DQN-family policy file")
     source.add_argument("--run", type=pathlib.Path, help="a training run's folder (run.json, checkpoint.msgpack)")

@@ -53,6 +53,7 @@ from sumo_bridge.binaries import binary, libsumo
 WARMUP_STEPS = 3  # SUMO steps before the episode's t = 0: insert, park the occluder, place the ego
 FOREVER = 1e7  # s: the duration of the parked and stopped vehicles' stops
 EGO, OCCLUDER, STOPPED = "ego", "occluder", "stopped"
+MAX_SEED = 2**31 - 1  # SUMO's --seed is a 32-bit signed int
 
 
 class SumoError(RuntimeError):
@@ -72,6 +73,15 @@ def _box(space) -> gymnasium.spaces.Box:
 def _yaw(angle_deg: float) -> float:
     """jaxocc yaw (rad) of a SUMO heading (degrees, 0 = north, clockwise)."""
     return math.radians(90.0 - angle_deg)
+
+
+def check_seed(seed) -> int:
+    """`seed` as an int, or ValueError unless it is an integer in [0, MAX_SEED] (SUMO's --seed
+    and jax.random.PRNGKey both take it)."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"seed must be an int in [0, {MAX_SEED}] (2**31 - 1), got {seed!r}; the Gymnasium env "
+                         "(sumo_bridge.gymnasium_env) draws one for reset(seed=None)")
+    return int(seed)
 
 
 class SumoEnv:
@@ -168,11 +178,12 @@ class SumoEnv:
     # ------------------------------------------------------------------ episode
     def sample_scene(self, seed: int = 0, key=None):
         """The JAX env's initial state for `seed` (or a PRNG `key`): the episode's random scene."""
-        return self._initial(jax.random.PRNGKey(seed) if key is None else key)
+        return self._initial(jax.random.PRNGKey(check_seed(seed)) if key is None else key)
 
     def reset(self, seed: int = 0, key=None, scene=None):
         """A new episode: (obs (size, size, 4) float32, info). The scene is sampled from `seed`
-        (or `key`) by the JAX env, or given as a jaxocc EnvState (`scene`)."""
+        (an int in [0, 2**31 - 1], also SUMO's seed; None is refused: the Gymnasium env draws
+        seeds) or `key` by the JAX env, or given as a jaxocc EnvState (`scene`)."""
         scene = self.start_episode(seed, key, scene)
         self._ego = scene.ego
         obs, self._state = self._observe(self._sensed(scene), True)
@@ -182,8 +193,11 @@ class SumoEnv:
     def start_episode(self, seed: int = 0, key=None, scene=None):
         """(Re)load SUMO and place the episode's actors, up to its t = 0; returns the jaxocc
         scene (EnvState). No observation is made (`reset` makes it)."""
-        scene = self.sample_scene(seed, key) if scene is None else scene
-        self._load(int(seed))
+        if scene is None:
+            scene = self.sample_scene(seed, key)
+        else:
+            self.jax_env.check_state(scene, self.params)
+        self._load(check_seed(seed))
         t = self.traci
         lay, net = self.layout, self.network
         try:

@@ -14,10 +14,14 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import functools
+import hashlib
+import importlib.metadata
 import json
 import multiprocessing as mp
 import os
 import pathlib
+import signal
 import traceback
 from multiprocessing.connection import wait
 from typing import Callable, Iterable
@@ -45,10 +49,39 @@ class Episode:
     seed: int
     episode: int
     digest: str = ""  # the policy file's SHA-256 ("" for a planner): a changed file is run again
+    fingerprint: str = ""  # `fingerprint(scene, difficulty)`: a changed simulator or harness is run again
 
     @property
     def key(self) -> tuple:
-        return (self.name, self.policy, self.digest, self.scene, self.difficulty, self.seed, self.episode)
+        return (self.name, self.policy, self.digest, self.scene, self.difficulty, self.seed, self.episode,
+                self.fingerprint)
+
+
+# The code a record depends on besides its policy file: the simulator (scenes, actors, OGM,
+# reward), the agents' code (how a policy file acts) and the SUMO harness.
+FINGERPRINTED = ("jaxocc/sim", "jaxocc/agents", "sumo_bridge")
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+@functools.lru_cache(maxsize=None)
+def fingerprint(scene: str, difficulty: int) -> str:
+    """What made a record besides its policy file, as 16 hex digits of a SHA-256: the jaxocc
+    version, the source of the simulator, the agents and the SUMO harness (`FINGERPRINTED`), the
+    scene's EnvParams at `difficulty` (layout, grid, dynamics, rules) and the SUMO version
+    (the eclipse-sumo and libsumo packages). A change of any of them gives new episodes."""
+    h = hashlib.sha256()
+    for dist in ("jaxocc", "eclipse-sumo", "libsumo"):
+        try:
+            version = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            version = "not installed"
+        h.update(f"{dist}=={version}\n".encode())
+    for folder in FINGERPRINTED:
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            h.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    params = make(scene).make_params(difficulty=difficulty)
+    h.update(repr(jax.tree.map(np.asarray, params)).encode())
+    return h.hexdigest()[:16]
 
 
 class EvaluationError(RuntimeError):
@@ -74,8 +107,9 @@ def load_policy(policy: str, env, params) -> Callable:
 def record(ep: Episode, rewards, speeds, accels, info: dict, sumo_collision=None, offsets=None) -> dict:
     """The JSONL record of one finished episode (speeds m/s, accels m/s^2, offsets: the ego's
     lateral offset from the lane centre, m, at the end of each step)."""
-    out = {"name": ep.name, "policy": ep.policy, "policy_sha256": ep.digest, "scene": ep.scene, "difficulty": ep.difficulty,
-           "seed": ep.seed, "episode": ep.episode, "return": float(np.sum(rewards)), "length": len(rewards),
+    out = {"name": ep.name, "policy": ep.policy, "policy_sha256": ep.digest, "fingerprint": ep.fingerprint,
+           "scene": ep.scene, "difficulty": ep.difficulty, "seed": ep.seed, "episode": ep.episode,
+           "return": float(np.sum(rewards)), "length": len(rewards),
            "collision": bool(info["collision"]), "success": bool(info["success"]),
            "truncated": bool(info["truncated"]), "rewards": [float(r) for r in rewards],
            "speeds": [float(v) for v in speeds], "accels": [float(a) for a in accels]}
@@ -102,13 +136,16 @@ def run_sumo_episode(env, act, ep: Episode) -> dict:
             return record(ep, rewards, speeds, accels, info, sumo_collision, offsets)
 
 
-def jax_episodes(episodes: list, policy: str | None = None) -> list:
-    """The same episodes (one policy, one scene, one difficulty) in the JAX simulator: records."""
+def jax_episodes(episodes: list, policy: str | None = None, variety: bool = False) -> list:
+    """The same episodes (one policy, one scene, one difficulty) in the JAX simulator: records.
+    A paired replay replays SUMO's own episode, so the pedestrians' variety is off; `variety`
+    turns it on (the training params' `Env.training_params`): the same scenes with the
+    pedestrians varied, for the gap against a varied JAX walk."""
     if not episodes:
         return []
     first = episodes[0]
     env = make(first.scene)
-    params = env.make_params(difficulty=first.difficulty)
+    params = (env.training_params if variety else env.make_params)(difficulty=first.difficulty)
     act = jax.vmap(load_policy(policy or first.policy, env, params))
     keys = jnp.stack([episode_key(e.seed, e.episode) for e in episodes])
     # Each env's first episode is the episode reset from its key; max_steps steps hold it whole.
@@ -124,17 +161,57 @@ def jax_episodes(episodes: list, policy: str | None = None) -> list:
     return out
 
 
+# The fields of a record and their types (a record may have more: offsets, sumo_collision, ...).
+RECORD_FIELDS = {"name": str, "policy": str, "scene": str, "difficulty": int, "seed": int, "episode": int,
+                 "return": (int, float), "length": int, "collision": bool, "success": bool, "truncated": bool,
+                 "rewards": list, "speeds": list, "accels": list}
+
+
+class RecordsError(ValueError):
+    """A records file holds a line that is not a record (corrupt, or written by something else)."""
+
+
+def check_record(rec, where: str) -> dict:
+    """`rec` if it is an episode record (`RECORD_FIELDS`, per-step lists of its length), else
+    RecordsError naming `where` and the first thing wrong."""
+    if not isinstance(rec, dict):
+        raise RecordsError(f"{where} is not a record (a JSON {type(rec).__name__}, not an object)")
+    for field, kind in RECORD_FIELDS.items():
+        if field not in rec:
+            raise RecordsError(f"{where} is not a record: it has no {field!r}")
+        if not isinstance(rec[field], kind) or (kind is int and isinstance(rec[field], bool)):
+            raise RecordsError(f"{where} is not a record: {field!r} is {rec[field]!r}")
+    for field in ("rewards", "speeds", "accels"):
+        if len(rec[field]) != rec["length"]:
+            raise RecordsError(f"{where} is not a record: {len(rec[field])} {field} for length {rec['length']}")
+    return rec
+
+
 def read_records(path) -> list:
-    """The records of a JSONL file; a torn last line (a killed writer) is dropped."""
+    """The records of a JSONL file. A torn last line (no newline: a writer killed mid-line) is
+    dropped; any other line that is not a record raises RecordsError with its line number and
+    what to do, so no reader counts around it without a word."""
     path = pathlib.Path(path)
     if not path.is_file():
         return []
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    whole = lines[:-1]  # the part after the last newline is torn (or empty)
     out = []
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
+    for number, line in enumerate(whole, start=1):
+        if not line.strip():
             continue
+        where = f"{path} line {number}"
+        try:
+            rec = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise RecordsError(f"{where} is not JSON ({e}): delete or repair that line (its episode is then run "
+                               "again), or choose another output folder") from None
+        try:
+            out.append(check_record(rec, where))
+        except RecordsError as e:
+            raise RecordsError(f"{e}: delete or repair that line (its episode is then run again), or choose "
+                               "another output folder") from None
     return out
 
 
@@ -149,15 +226,31 @@ def _drop_torn_tail(path: pathlib.Path) -> None:
 
 
 def record_key(rec: dict) -> tuple:
+    """The `Episode.key` of a record (records older than the fingerprint have "")."""
     return (rec["name"], rec["policy"], rec.get("policy_sha256", ""), rec["scene"], rec["difficulty"], rec["seed"],
-            rec["episode"])
+            rec["episode"], rec.get("fingerprint", ""))
 
 
 # ---------------------------------------------------------------------------------- workers
 def _worker(conn, cache) -> None:
-    """A worker process: receives Episodes, answers ("ok", record) or ("error", message)."""
+    """A worker process: receives Episodes, answers ("ok", record) or ("error", message). Ctrl-C
+    and SIGTERM are the parent's to handle (it closes the pool); a worker whose parent is gone
+    (its pipe closed) ends quietly."""
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    envs, acts = {}, {}
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    envs = {}
+    try:
+        _serve(conn, cache, envs)
+    except (EOFError, OSError):  # BrokenPipeError included: the parent is gone
+        pass
+    finally:
+        for env in envs.values():
+            env.close()
+
+
+def _serve(conn, cache, envs: dict) -> None:
+    """The worker's loop: `envs` holds its one SumoEnv (closed by the caller)."""
+    acts = {}
     while True:
         ep = conn.recv()
         if ep is None:
@@ -167,7 +260,8 @@ def _worker(conn, cache) -> None:
             if scene not in envs:
                 for other in envs.values():
                     other.close()
-                envs = {scene: SumoEnv(ep.scene, difficulty=ep.difficulty, cache=cache)}
+                envs.clear()
+                envs[scene] = SumoEnv(ep.scene, difficulty=ep.difficulty, cache=cache)
             env = envs[scene]
             if (ep.policy, scene) not in acts:
                 jax_env = make(ep.scene)
@@ -183,8 +277,6 @@ def _worker(conn, cache) -> None:
             conn.send(("ok", rec))
         except Exception as e:
             conn.send(("error", f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}"))
-    for env in envs.values():
-        env.close()
 
 
 class Pool:

@@ -60,6 +60,7 @@ def test_difficulty_moves_the_occluder_and_barrier_closer():
     assert np.all(np.diff(rim_gap) < 0)
 
 
+@pytest.mark.slow
 def test_stopped_vehicle_in_about_half_of_the_episodes(curved):
     keys = jax.random.split(jax.random.PRNGKey(2), 2000)
     _, states = jax.vmap(curved.reset, in_axes=(0, None))(keys, curved.make_params(difficulty=5))

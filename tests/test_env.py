@@ -39,6 +39,7 @@ def test_same_key_same_trajectory(curved):
     assert not all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(a["obs"], c["obs"]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", ["pedestrian_crossing", "curved_road"])
 def test_jit_vmap_step_equals_python_loop(scene):
     env = jaxocc.make(scene)
@@ -180,6 +181,7 @@ def test_step_auto_resets_with_final_observation_and_keeps_flags_apart(curved):
     assert not np.array_equal(np.asarray(obs), np.asarray(info["final_observation"]))
 
 
+@pytest.mark.slow
 def test_stepwise_is_the_jitted_rollout_to_the_bit_and_shares_one_env_program(curved):
     """rollout.stepwise (the env compiled once, policies on their own) gives a jitted rollout's log
     exactly, auto-resets included, and a second env of the same scene reuses its program."""

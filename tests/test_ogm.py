@@ -115,7 +115,7 @@ def test_default_grid_sees_past_the_stopping_distance():
 
 
 def test_bad_grid_values_are_refused():
-    with pytest.raises(ValueError, match="grid size"):
+    with pytest.raises(ValueError, match="grid.size"):
         GridParams(size=0).validate()
     with pytest.raises(ValueError, match="resolution"):
         GridParams(resolution=0.0).validate()
@@ -123,5 +123,5 @@ def test_bad_grid_values_are_refused():
         GridParams(resolution=-1.5).validate()
     with pytest.raises(ValueError, match="max_range"):
         GridParams(max_range=0.0).validate()
-    with pytest.raises(ValueError, match="grid size"):
+    with pytest.raises(ValueError, match="grid.size"):
         jaxocc.make("curved_road").make_params(grid=GridParams(size=-4))

@@ -78,6 +78,7 @@ def train_reach(name, vector_steps=1000, seed=0, **overrides):
     return agent, ts
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["sac", "cqr-sac-pi"])
 def test_sac_and_cqr_sac_solve_reach_within_16k_env_steps(name):
     """Within 16k env steps (2k updates) the deterministic policy returns within 0.6 of the

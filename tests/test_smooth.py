@@ -34,6 +34,7 @@ def test_a_negative_temperature_is_refused():
     assert env.make_params(temperature=0.1).smooth
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", ["pedestrian_crossing", "curved_road"])
 def test_temperature_zero_is_the_hard_simulator_exactly(scene):
     env = jaxocc.make(scene)

@@ -143,6 +143,7 @@ def test_bad_input_exits_2_before_anything_trains(tmp_path, capsys):
     assert done.returncode == 2 and "different grid" in done.stderr and "agents: folder ['dqn']" in done.stderr
 
 
+@pytest.mark.slow
 def test_an_unreachable_ray_cluster_exits_2(tmp_path):
     start = time.time()
     done = _study("--ray", "127.0.0.1:1", "--agents", "qr-dqn", "--out", str(tmp_path / "s"), "--no-progress",

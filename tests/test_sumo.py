@@ -344,6 +344,7 @@ def test_eval_sumo_rejects_unknown_agents_and_scenes():
     assert done.returncode == 2 and "valid scenes: curved_road, pedestrian_crossing" in done.stderr
 
 
+@pytest.mark.slow
 def test_eval_sumo_rejects_a_corrupt_or_mismatched_checkpoint(tmp_path):
     junk = tmp_path / "junk.msgpack"
     junk.write_bytes(b"\x00not a policy")
@@ -372,7 +373,7 @@ def test_eval_sumo_cli_writes_the_table_and_resumes(tmp_path):
         assert row["summary"]["sumo"] == row["per_seed"][0]["sumo"]  # one run: its own summary
     assert "| fixed |" in first.stdout and " / " in first.stdout
     second = _eval_sumo(*args)
-    assert second.returncode == 0 and "(6 already in" in second.stdout
+    assert second.returncode == 0 and "6 reused, 0 to run" in second.stdout  # --out names the same run
     assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 6
 
 
@@ -403,7 +404,7 @@ def test_eval_sumo_summarises_an_agent_over_its_training_seeds(tmp_path):
     shutil.copy(ck / "curved_road/qr-dqn/seed0/policy-seed0.msgpack", ck / "curved_road/qr-dqn/seed1")
     again = _eval_sumo("--agents", "qr-dqn", "--seeds", "all", "--scenes", "curved_road", "--episodes", "4",
                        "--workers", "1", "--checkpoints", str(ck), "--out", str(tmp_path / "out"), "--no-progress")
-    assert again.returncode == 0 and "8 SUMO episodes (4 already in" in again.stdout
+    assert again.returncode == 0 and "4 reused, 4 to run" in again.stdout
     missing = _eval_sumo("--agents", "qr-dqn", "--seeds", "7", "--scenes", "curved_road", "--checkpoints", str(ck),
                          "--out", str(tmp_path / "out"))
     assert missing.returncode == 2 and "shipped seeds: [0, 1]" in missing.stderr

@@ -1,5 +1,6 @@
-"""benchmarks.sumo_gap on real eval_sumo records (the committed main-job episodes): the paired
-episodes that end differently, classed by the ego's drive; bad input refused."""
+"""benchmarks.sumo_gap on real eval_sumo records (made here, by this code: records of another
+simulator are not replayed): the paired episodes that end differently, classed by the ego's
+drive; bad input refused."""
 import json
 import shutil
 import subprocess
@@ -7,27 +8,43 @@ import sys
 
 import pytest
 
-from benchmarks import sumo_gap
+from benchmarks import eval_sumo, sumo_gap
 
-RECORDS = "benchmarks/results/sumo_one_update/episodes.jsonl"
-TABLE = "benchmarks/results/sumo_one_update/table1_sumo.json"
+SHIPPED = "checkpoints/pedestrian_crossing/cqr-dqn-pi/seed0/policy-seed0.msgpack"
 
 
-def test_the_fixed_planner_s_mismatches_are_all_the_same_drive(tmp_path):
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """An eval_sumo run at the crossing: the fixed planner and a copy of a shipped policy, 100
+    episodes each (its folder)."""
+    out = tmp_path_factory.mktemp("sumo")
+    policy = out / "policy.msgpack"
+    shutil.copy(SHIPPED, policy)
+    eval_sumo.main(["--agents", "fixed", "--policy", f"mine={policy}", "--scenes", "pedestrian_crossing",
+                    "--episodes", "100", "--out", str(out), "--no-progress"])
+    return out
+
+
+@pytest.mark.slow
+def test_the_fixed_planner_s_mismatches_are_all_the_same_drive(run, tmp_path):
     """The fixed planner drives the same whatever it sees, so every episode that ends differently
     is a pedestrian's walk; the counts match eval_sumo's own paired agreement."""
-    [row] = sumo_gap.main(["--records", RECORDS, "--names", "fixed", "--scenes", "pedestrian_crossing",
-                           "--out", str(tmp_path / "gap.json")])
-    per_seed = json.loads(open(TABLE).read())["table"]["pedestrian_crossing"]["fixed"]["per_seed"][0]
+    [row] = sumo_gap.main(["--records", str(run / "episodes.jsonl"), "--names", "fixed", "--scenes",
+                           "pedestrian_crossing", "--out", str(tmp_path / "gap.json")])
+    per_seed = json.loads((run / "table1_sumo.json").read_text())["table"]["pedestrian_crossing"]["fixed"]["per_seed"][0]
     assert row["episodes"] == per_seed["episodes"] == 100
     assert row["sumo_collisions"] == round(per_seed["sumo"]["collision_pct"])
     assert row["jax_collisions"] == round(per_seed["jax"]["collision_pct"])
     assert 100 - len(row["mismatches"]) == round(per_seed["agreement"]["same_outcome_pct"])
-    assert row["sumo_only"] + row["jax_only"] == len(row["mismatches"]) > 0
+    assert row["sumo_only"] + row["jax_only"] == len(row["mismatches"])
     assert row["sumo_collisions"] == row["both_collided"] + row["sumo_only"]
     assert row["same_drive"] == len(row["mismatches"]) and row["drove_apart"] == 0
+    # The gap against JAX with the pedestrians' variety on, beside the paired gap (100 episodes: points = counts).
+    assert row["gap_points"] == pytest.approx(row["sumo_collisions"] - row["jax_collisions"])
+    assert row["gap_vs_variety_points"] == pytest.approx(row["sumo_collisions"] - row["jax_variety_collisions"])
+    assert 0 <= row["jax_variety_collisions"] <= 100
     for d in row["mismatches"]:
-        assert d["apart_at_step"] is None and not d["offsets_compared"]  # these records predate offsets
+        assert d["apart_at_step"] is None and d["offsets_compared"]
         assert d["sumo_length"] != d["jax_length"]
     assert json.loads((tmp_path / "gap.json").read_text())["groups"] == [row]
 
@@ -44,16 +61,17 @@ def test_compare_classes_a_drive_by_speed_and_offset():
     assert d["collided_in"] == "jax" and d["apart_at_step"] == 1
 
 
-def test_a_changed_policy_file_is_skipped_not_replayed(tmp_path):
+@pytest.mark.slow
+def test_a_changed_policy_file_is_skipped_not_replayed(run, tmp_path):
     policy = tmp_path / "policy.msgpack"
-    shutil.copy("checkpoints/one-update/pedestrian_crossing/cqr-dqn-pi/seed0/policy-seed0.msgpack", policy)
-    lines = [json.loads(line) for line in open(RECORDS)]
-    mine = [dict(r, policy=str(policy)) for r in lines if r["name"] == "cqr-dqn-pi"
-            and r["scene"] == "pedestrian_crossing"][:3]
+    shutil.copy(SHIPPED, policy)
+    lines = [json.loads(line) for line in (run / "episodes.jsonl").read_text().splitlines()]
+    mine = [dict(r, policy=str(policy)) for r in lines if r["name"] == "mine"][:3]
     records = tmp_path / "episodes.jsonl"
     records.write_text("".join(json.dumps(r) + "\n" for r in mine))
     [row] = sumo_gap.main(["--records", str(records)])
-    assert "skipped" not in row and row["episodes"] == 3 and row["sumo_collisions"] == 0
+    assert "skipped" not in row and row["episodes"] == 3
+    assert row["sumo_collisions"] == sum(r["collision"] for r in mine)
     policy.write_bytes(policy.read_bytes() + b"\x00")
     [row] = sumo_gap.main(["--records", str(records)])
     assert "has changed since these SUMO episodes" in row["skipped"]
@@ -62,12 +80,23 @@ def test_a_changed_policy_file_is_skipped_not_replayed(tmp_path):
     assert "is missing" in row["skipped"]
 
 
+@pytest.fixture
+def one_record(tmp_path):
+    rec = {"name": "fixed", "policy": "fixed", "policy_sha256": "", "fingerprint": "", "scene": "curved_road",
+           "difficulty": 5, "seed": 0, "episode": 0, "return": 1.0, "length": 1, "collision": False,
+           "success": True, "truncated": True, "rewards": [1.0], "speeds": [10.0], "accels": [0.0]}
+    path = tmp_path / "episodes.jsonl"
+    path.write_text(json.dumps(rec) + "\n")
+    return str(path)
+
+
 @pytest.mark.parametrize("args, message", [
     (["--records", "nowhere/episodes.jsonl"], "run python -m benchmarks.eval_sumo first"),
-    (["--records", RECORDS, "--scenes", "roundabout"], "valid scenes: pedestrian_crossing, curved_road"),
-    (["--records", RECORDS, "--names", "ppo"], "no episodes in"),
+    (["--records", None, "--scenes", "roundabout"], "valid scenes: pedestrian_crossing, curved_road"),
+    (["--records", None, "--names", "ppo"], "no episodes in"),
 ])
-def test_bad_input_exits_2(args, message, tmp_path):
+def test_bad_input_exits_2(args, message, tmp_path, one_record):
+    args = [one_record if a is None else a for a in args]
     done = subprocess.run([sys.executable, "-m", "benchmarks.sumo_gap", *args, "--out", str(tmp_path / "g.json")],
                           capture_output=True, text=True)
     assert done.returncode == 2 and message in done.stderr

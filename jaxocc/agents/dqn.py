@@ -20,7 +20,7 @@ import optax
 from flax import struct
 
 from jaxocc.agents import losses
-from jaxocc.agents.networks import DiscreteQuantileNetwork
+from jaxocc.agents.networks import DiscreteQuantileNetwork, sort_quantiles
 
 
 @struct.dataclass
@@ -108,7 +108,8 @@ class DQN:
     # ---------------------------------------------------------------- learning
     def loss(self, params, target_params, batch):
         cfg = self.cfg
-        z = losses.gather_action(self.net.apply(params, batch["obs"]), batch["action"])  # (B, N)
+        # Sorting commutes with taking an action's row: sort only the taken actions' quantiles.
+        z = sort_quantiles(losses.gather_action(self.net.apply(params, batch["obs"], sort=False), batch["action"]))
         next_z = self.net.apply(target_params, batch["next_obs"])  # (B, A, N)
         a_next = losses.next_action(next_z, batch["action"], cfg.value, cfg.target)
         target = losses.td_target(batch["reward"], cfg.gamma, batch["terminated"],

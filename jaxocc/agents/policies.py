@@ -46,7 +46,16 @@ class Policy:
     model: Any = None  # the agent object (DQN / SAC) built from the file: its nets, values, actions
 
     def act(self, obs):
-        """The env action (..., 2) for observations (..., *obs_shape)."""
+        """The env action (..., 2) for observations (..., *obs_shape); ValueError on another shape.
+
+        An observation holding NaN or inf gets a NaN action (an index action, a discrete env's,
+        cannot be NaN and is left as it is): the env replaces it by "hold speed and offset" and
+        sets info["invalid_action"] (checked mode raises), so a broken observation is flagged,
+        never driven on confidently."""
+        shape = tuple(jnp.shape(obs))
+        if shape[len(shape) - len(self.obs_shape):] != tuple(self.obs_shape):
+            raise ValueError(f"policy {self.agent!r} reads observations (..., {', '.join(map(str, self.obs_shape))}), "
+                             f"got shape {shape}")
         return self.act_fn(self.params, obs)
 
     def check_obs_shape(self, shape) -> None:
@@ -65,9 +74,29 @@ def _agent_and_template(name: str, cfg_fields: dict, obs_shape, table):
     return agent, agent.policy_params(state)
 
 
+def _flag_non_finite(act: Callable, obs_dims: int) -> Callable:
+    """act(params, obs), with a NaN action where the observation holds NaN or inf (`Policy.act`)."""
+    def guarded(params, obs):
+        action = act(params, obs)
+        if not jnp.issubdtype(action.dtype, jnp.floating):
+            return action
+        finite = jnp.all(jnp.isfinite(obs), axis=tuple(range(-obs_dims, 0)))
+        return jnp.where(finite[..., None], action, jnp.nan)
+    return guarded
+
+
+def _non_finite(tree) -> list[str]:
+    """The paths of the float arrays in `tree` that hold NaN or inf."""
+    return ["/".join(str(getattr(k, "key", k)) for k in keys)
+            for keys, x in jax.tree_util.tree_flatten_with_path(tree)[0]
+            if np.issubdtype(np.asarray(x).dtype, np.floating) and not np.all(np.isfinite(x))]
+
+
 def action_table(agent) -> dict:
     """What maps the agent's outputs to env actions, for the file."""
-    if isinstance(agent, DQN):
+    if isinstance(agent, DQN):  # a trajectory grid, or an env's own discrete actions (indices)
+        if agent.action_table is None:
+            return {"n_actions": np.int64(agent.n_actions)}
         return {"actions": np.asarray(agent.action_table)}
     return {"low": np.asarray(agent.low), "high": np.asarray(agent.high)}
 
@@ -111,7 +140,8 @@ def _header(path, payload) -> dict:
 
 
 def load(path) -> Policy:
-    """The policy in file `path`; raises PolicyFileError if it is missing, corrupt or not a policy."""
+    """The policy in file `path`; raises PolicyFileError if it is missing, corrupt, not a policy,
+    or holds NaN or inf."""
     path = pathlib.Path(path)
     if not path.is_file():
         raise PolicyFileError(f"no policy file at {path}")
@@ -130,9 +160,15 @@ def load(path) -> Policy:
     for want, got in zip(jax.tree.leaves(template), jax.tree.leaves(params)):
         if tuple(want.shape) != tuple(np.shape(got)):
             raise PolicyFileError(f"{path}: params of shape {np.shape(got)} where {name!r} has {want.shape}")
+    bad = _non_finite({"table": payload["table"], "params": params})
+    if bad:
+        raise PolicyFileError(f"{path} holds NaN or inf in {', '.join(bad[:3])}{' ...' if len(bad) > 3 else ''}: "
+                              "the policy is broken (a training that diverged?); retrain it or restore a good copy")
     params = jax.tree.map(jnp.asarray, params)
-    return Policy(agent=name, scenario=header["scenario"], obs_shape=tuple(header["obs_shape"]),
-                  params=params, act_fn=jax.jit(agent.act), meta=header["meta"], config=agent.cfg, model=agent)
+    obs_shape = tuple(header["obs_shape"])
+    return Policy(agent=name, scenario=header["scenario"], obs_shape=obs_shape, params=params,
+                  act_fn=jax.jit(_flag_non_finite(agent.act, len(obs_shape))), meta=header["meta"], config=agent.cfg,
+                  model=agent)
 
 
 def policy_for(policy: str, env, env_params) -> Callable:

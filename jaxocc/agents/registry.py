@@ -17,6 +17,7 @@ from gymnax.environments import spaces
 
 from jaxocc.agents.dqn import DQN, DQNConfig
 from jaxocc.agents.sac import SAC, SACConfig
+from jaxocc.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE, POSITIVE_INT, PROBABILITY, Range, check_fields
 
 FAMILIES = {"dqn": DQNConfig, "sac": SACConfig}
 
@@ -31,6 +32,14 @@ AGENTS = {
     "cqr-dqn-pi": ("dqn", dict(target="pi"), dict(value="q1")),
     "cqr-dqn-tau": ("dqn", dict(target="tau"), dict(value="q1")),
 }
+
+# The range of each number of the two families' configs (their strings are checked by the
+# configs' validate).
+UNIT = Range(0.0, 1.0, open_low=True)  # (0, 1]
+RANGES = dict(n_quantiles=POSITIVE_INT, gamma=UNIT, lr=UNIT, kappa=NON_NEGATIVE, target_period=POSITIVE_INT,
+              eps_start=PROBABILITY, eps_end=PROBABILITY, eps_decay_steps=POSITIVE_INT, features=POSITIVE_INT,
+              max_grad_norm=POSITIVE, polyak=UNIT, init_alpha=POSITIVE, target_entropy_per_dim=Range(-1e3, 1e3),
+              warmup_steps=NON_NEGATIVE_INT)
 
 # The DQN family's trajectory grid: final speeds as fractions of the speed limit (a negative one
 # brakes at the limit), times final lateral offsets (m, left positive): 6 x 3 = 18 actions.
@@ -54,8 +63,8 @@ def fixed_fields(name: str) -> dict:
 def config(name: str, **overrides):
     """The config (DQNConfig or SACConfig) of agent `name`, with other fields overridden.
 
-    Raises ValueError on an unknown name, an unknown field, or an override of a field that
-    defines the agent."""
+    Raises ValueError on an unknown name, an unknown field, an override of a field that defines
+    the agent, or a value out of its range (`RANGES`)."""
     fam = family(name)
     cls = FAMILIES[fam]
     fields = cls.__dataclass_fields__
@@ -66,7 +75,11 @@ def config(name: str, **overrides):
     for field, value in fixed.items():
         if field in overrides and overrides[field] != value:
             raise ValueError(f"agent {name!r} has {field}={value!r}; got {overrides[field]!r}")
-    return cls(**{**defaults, **overrides, **fixed}).validate()
+    cfg = check_fields(cls(**{**defaults, **overrides, **fixed}), {k: r for k, r in RANGES.items() if k in fields})
+    if fam == "dqn" and cfg.eps_end > cfg.eps_start:
+        raise ValueError(f"eps_end {cfg.eps_end} is above eps_start {cfg.eps_start}: epsilon is annealed from "
+                         "eps_start down to eps_end")
+    return cfg.validate()
 
 
 def driving_actions(env_params) -> np.ndarray:
@@ -94,7 +107,7 @@ def from_table(name: str, cfg, table: dict):
         return SAC(cfg, table["low"], table["high"])
     if "actions" in table:
         return DQN(cfg, len(table["actions"]), table["actions"])
-    return DQN(cfg, table["n_actions"])
+    return DQN(cfg, int(table["n_actions"]))
 
 
 def build(name: str, cfg, env, env_params):

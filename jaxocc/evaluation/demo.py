@@ -24,7 +24,9 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxocc
+from jaxocc.agents.policies import PolicyFileError
 from jaxocc.evaluation import metrics, table
+from jaxocc.files import check_writable
 from jaxocc.sim import actors, rollout
 from jaxocc.sim.render import render
 from jaxocc.sim.state import ego_box
@@ -84,7 +86,7 @@ def constant_speed_figures(env, params, n_envs: int, steps: int, seed: int):
 
 
 def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(prog="python -m jaxocc", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, prog="python -m jaxocc", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out", help="output folder (default: out)")
     parser.add_argument("--envs", type=int, default=256, help="parallel environments (default: 256)")
     parser.add_argument("--steps", type=int, default=60, help="steps per environment (default: 60)")
@@ -96,7 +98,12 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     if args.envs <= 0 or args.steps <= 0 or args.eval_steps < 0:
         parser.error("--envs and --steps must be > 0, --eval-steps >= 0")
-    out = pathlib.Path(args.out)
+    if args.eval_steps and not pathlib.Path(args.checkpoints).is_dir():
+        parser.error(f"--checkpoints {args.checkpoints}: no such folder (the shipped agents are in checkpoints/)")
+    try:
+        out = check_writable(args.out)
+    except ValueError as err:
+        parser.error(str(err))
     out.mkdir(parents=True, exist_ok=True)
     results = {}
     for scene in sorted(jaxocc.SCENES):
@@ -118,8 +125,11 @@ def main(argv=None) -> dict:
     (out / "rollout.json").write_text(json.dumps(results, indent=2))
     if args.eval_steps:
         print(f"\nTable 1 (JAX, difficulty 5, {args.eval_steps} env steps per policy and scene, training seed 0):")
-        evaluated = table.evaluate_all(args.checkpoints, args.eval_steps, seeds=(0,), out=out / "table1_jax.json",
-                                       log=lambda line: print(line, flush=True))
+        try:
+            evaluated = table.evaluate_all(args.checkpoints, args.eval_steps, seeds=(0,), out=out / "table1_jax.json",
+                                           log=lambda line: print(line, flush=True))
+        except PolicyFileError as err:
+            parser.exit(2, f"error: {err}\n")
         print("\n" + table.markdown(evaluated))
     return results
 

@@ -12,7 +12,11 @@ is a polyline; the state holds how far along it each has walked. They give way t
 is in their way, standing or moving, as SUMO's persons do: a step that would bring a pedestrian
 closer than `wait_margin` to the vehicle's footprint is not taken, so it waits where it is until
 the vehicle has gone (`walk`). A vehicle that is not yet there they walk in front of: the driver
-behind the van does not see them, and they do not look.
+behind the van does not see them, and they do not look. Once it is on the crossing's junction,
+they stop for it as SUMO's persons do (`crossing_blocked`, measured in SUMO: those on the ego
+lane's part of the crossing stand, those before it wait at the road's edge, until its rear has
+passed their stripe). For training, `vary_pedestrians` adds a variety about this walk (a start
+time jitter, another stripe), domain randomisation with the range SUMO's persons show.
 
 The curve's jam car stands in the ego lane until its jam clears at `clear_time`, then drives off
 along the lane at `accel` up to `cruise_speed`: its position is a closed form of time
@@ -32,6 +36,12 @@ RUN_OUT = 30.0  # m past the road's end: where the driven-off jam car leaves the
 FOOTWAY_CORNER = 1.5  # m before the crosswalk's centre line where the footway turns toward it
 FOOTWAY_STRIPE = -0.69  # m from the footway's centre line (l) of the stripe SUMO walks a lone person on
 CROSSING_STRIPE = 1.04  # m past the crosswalk's centre line (s) of the stripe a lone person crosses on
+# SUMO's persons stop for a vehicle on the crossing's junction (`crossing_blocked`), measured in our
+# network (python -m benchmarks.pedestrians --part vehicle, docs/sumo.md):
+JUNCTION_MARGIN = 1.05  # m: netconvert's junction reaches this far past each side of the crosswalk
+SUMO_DECEL = 4.5  # m/s^2: the ego's braking in SUMO's eyes (its vType's default decel)
+BLOCK_AHEAD = 0.40  # m: a vehicle's braking front this far past a person's stripe blocks it
+STRIPE_WIDTH = 0.64  # m: SUMO's striping model's stripe (--pedestrian.striping.stripe-width default)
 
 
 @struct.dataclass
@@ -116,6 +126,22 @@ def sample_pedestrians(key, layout: SceneLayout, difficulty) -> Pedestrians:
     )
 
 
+def vary_pedestrians(key, peds: Pedestrians, layout: SceneLayout, start_jitter, stripe_prob) -> Pedestrians:
+    """The pedestrians' variety (domain randomisation against the JAX walk, for training): each
+    pedestrian's t0 moved by U(start_jitter) s (kept >= 0), and with probability `stripe_prob` its
+    crossing one stripe (STRIPE_WIDTH) nearer the crosswalk's centre line, as SUMO's persons vary
+    about the JAX walk (python -m benchmarks.pedestrians). At (0, 0) and 0 the pedestrians are
+    returned as they are, bit for bit."""
+    n = peds.t0.shape[0]
+    if layout.pedestrians is None or n == 0:
+        return peds
+    k_t, k_s = jax.random.split(key)
+    t0 = jnp.maximum(peds.t0 + _uniform(k_t, (n,), start_jitter), 0.0)
+    shift = jnp.where(jax.random.uniform(k_s, (n,)) < stripe_prob, -STRIPE_WIDTH, 0.0)
+    # The crossing's waypoints (the entry and the far end); world x is s on the straight road.
+    return peds.replace(t0=t0, waypoints=peds.waypoints.at[:, 2:, 0].add(shift[:, None]))
+
+
 def _legs(peds: Pedestrians):
     """Each path's legs (n, K-1, 2), their lengths (n, K-1) and the distance walked where each
     leg starts (n, K-1)."""
@@ -142,21 +168,52 @@ def pedestrian_positions(peds: Pedestrians, t):
     return position_along(peds, peds.walked), t >= peds.t0
 
 
-def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout) -> Pedestrians:
+def crossing_blocked(peds: Pedestrians, front, rear, speed, layout: SceneLayout):
+    """(n,) bool: whether each pedestrian is held by SUMO's crossing rule for a vehicle along the
+    ego lane whose front and rear are at s `front` and `rear` (m) at speed `speed` (m/s), at the
+    start of the sub-step (SUMO's persons see the vehicle where it was). Measured in SUMO: once
+    the vehicle's front is on the crossing's junction (past crosswalk.s - width / 2 -
+    JUNCTION_MARGIN), a person whose stripe (s) its braking front (front + speed^2 / (2
+    SUMO_DECEL)) has passed by BLOCK_AHEAD, and whose near side (stripe - radius) its rear has not
+    yet passed, does not walk while it is on the ego lane's part of the crossing, and walks no
+    further than the road's edge before it (`walk`). Pedestrians past the ego lane walk on."""
+    cw = layout.crosswalk
+    stripe = peds.waypoints[:, 2, 0]  # the crossing leg's s (the road is straight where there is one)
+    on_junction = front > cw.s - 0.5 * cw.width - JUNCTION_MARGIN
+    braking_front = front + speed * speed / (2.0 * SUMO_DECEL)
+    return (on_junction & (braking_front > stripe + BLOCK_AHEAD)
+            & (rear < stripe - layout.pedestrians.radius))
+
+
+def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout, crossing_vehicle=None) -> Pedestrians:
     """The pedestrians after walking from time t_from to t_to (s; a sub-step), each at its speed
     from its t0 on, giving way to the vehicle of footprint `vehicle_box` (5,) as SUMO's persons do
     to a vehicle on the crossing: a step that would bring a pedestrian closer than wait_margin to
     it is not taken (it waits there until the vehicle has moved away). A vehicle that arrives while
-    a pedestrian is in its path hits it."""
+    a pedestrian is in its path hits it.
+
+    `crossing_vehicle` (front s, rear s, speed) of the same vehicle at t_from, where given (the env
+    gives the ego's), adds SUMO's crossing rule (`crossing_blocked`): a held pedestrian on the ego
+    lane's part of the crossing stands, one before the road walks up to the road's edge."""
     if layout.pedestrians is None:
         return peds
     rule = layout.pedestrians
     active = jnp.clip(t_to - jnp.maximum(t_from, peds.t0), 0.0, t_to - t_from)
-    step = jnp.minimum(peds.walked + peds.speed * active, path_length(peds))
+    _, lengths, starts = _legs(peds)
+    step = jnp.minimum(peds.walked + peds.speed * active, lengths.sum(axis=1))
     gap_now = geometry.box_circle_gap(vehicle_box, position_along(peds, peds.walked), rule.radius)
     gap_next = geometry.box_circle_gap(vehicle_box, position_along(peds, step), rule.radius)
     waits = (gap_next < rule.wait_margin) & (gap_next < gap_now)
-    return peds.replace(walked=jnp.where(waits, peds.walked, step))
+    walked = jnp.where(waits, peds.walked, step)
+    if crossing_vehicle is not None and layout.crosswalk is not None:
+        front, rear, speed = crossing_vehicle
+        held = crossing_blocked(peds, front, rear, speed, layout)
+        entry = starts[:, 2]  # distance walked where the crossing leg starts (the road's edge)
+        lane_end = entry + layout.road.lane_width  # the ego lane's far border along the crossing leg
+        before = jnp.minimum(walked, jnp.maximum(entry, peds.walked))  # up to the edge, never back
+        in_lane = (peds.walked >= entry) & (peds.walked < lane_end)
+        walked = jnp.where(held & (peds.walked < entry), before, jnp.where(held & in_lane, peds.walked, walked))
+    return peds.replace(walked=walked)
 
 
 def sample_vehicle(key, layout: SceneLayout, substep) -> Vehicle:

@@ -16,6 +16,7 @@ import numpy as np
 from flax import struct
 from gymnax.environments import spaces
 
+from jaxocc.checks import FINITE, POSITIVE_INT, PROBABILITY, check_fields
 from jaxocc.sim.environment import Environment
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
@@ -61,9 +62,10 @@ class CliffWalk(Environment):
         return spaces.Discrete(4)
 
     def check_params(self, params: CliffParams) -> CliffParams:
+        """`params`, or ValueError naming a field out of its range (traced values pass)."""
         if params.rows < 2 or params.cols < 3:
             raise ValueError(f"the cliff walk needs at least 2 rows and 3 columns, got {params.rows} x {params.cols}")
-        return params
+        return check_fields(params, dict(slip=PROBABILITY, cliff_reward=FINITE, max_steps=POSITIVE_INT))
 
     def initial_state(self, key, params: CliffParams) -> CliffState:
         del key

@@ -15,6 +15,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 from flax import struct
 
+from jaxocc.checks import NON_NEGATIVE, POSITIVE, POSITIVE_INT, Pair, check_fields
+
 
 @struct.dataclass
 class DynamicsParams:
@@ -29,6 +31,14 @@ class DynamicsParams:
     lateral_ratio: float = 0.3  # max |dl/dt| / v
     v_f_range: tuple = (-6.0, 20.0)  # m/s; v_f < 0 brakes harder
     l_f_range: tuple = (-1.5, 1.5)  # m, left positive
+
+    def validate(self) -> "DynamicsParams":
+        """Raise ValueError naming a field out of its range (traced values pass); return self."""
+        return check_fields(self, RANGES, "dynamics.")
+
+
+RANGES = dict(step_seconds=POSITIVE, n_substeps=POSITIVE_INT, tau_v=POSITIVE, tau_l=POSITIVE, accel_max=POSITIVE,
+              brake_max=POSITIVE, lateral_ratio=NON_NEGATIVE, v_f_range=Pair(), l_f_range=Pair())
 
 
 @struct.dataclass

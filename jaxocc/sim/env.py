@@ -27,7 +27,7 @@ from jaxocc.sim.dynamics import DynamicsParams, EgoState
 from jaxocc.sim.environment import Environment
 from jaxocc.sim.ogm import GridParams
 from jaxocc.sim.scenes import N_DIFFICULTIES, SceneLayout, get_layout
-from jaxocc.sim.state import EnvParams, EnvState, ego_box
+from jaxocc.sim.state import TRAINING_VARIETY, EnvParams, EnvState, ego_box
 
 
 ACTION_SHAPE = (2,)  # (v_f m/s, l_f m)
@@ -106,7 +106,14 @@ class Env(Environment):
             difficulty=difficulty,
             **fields,
         )
-        return params.validate()
+        return self.check_params(params)
+
+    def training_params(self, difficulty=1, grid: GridParams | None = None, **fields) -> EnvParams:
+        """`make_params` with the pedestrians' variety on (`state.TRAINING_VARIETY`, where the
+        scene has pedestrians; `fields` override it): the params a training run starts from."""
+        if self.layout.pedestrians is not None:
+            fields = {**TRAINING_VARIETY, **fields}
+        return self.make_params(difficulty=difficulty, grid=grid, **fields)
 
     def check_params(self, params: EnvParams) -> EnvParams:
         """`params`, validated and checked to be EnvParams of this scene (else a clear error)."""
@@ -114,9 +121,27 @@ class Env(Environment):
             raise TypeError(f"params must be EnvParams, got {type(params).__name__}")
         if params.layout.name != self.layout.name:
             raise ValueError(
-                f"params are for scene {params.layout.name!r} but this env is {self.layout.name!r}"
+                f"params are for scene {params.layout.name!r} but this env is {self.layout.name!r}: make them "
+                f"with jaxocc.make({params.layout.name!r}), or pass a layout of {self.layout.name!r}"
             )
         return params.validate()
+
+    def check_state(self, state, params: EnvParams) -> None:
+        """Raise TypeError unless `state` is an EnvState, ValueError unless its actors are those
+        of the scene of `params` (a state from another scene's env)."""
+        if not isinstance(state, EnvState):
+            raise TypeError(f"state must be an EnvState (from env.reset), got {type(state).__name__}")
+        lay = params.layout
+
+        def actors_of(peds, boxes, jam):
+            return f"{peds} pedestrians, {boxes} occluder{'s' * (boxes != 1)} and {'a' if jam else 'no'} jam car"
+
+        want = actors_of(0 if lay.pedestrians is None else lay.pedestrians.count, int(lay.occluder is not None),
+                         lay.stopped_vehicle is not None)
+        got = actors_of(jnp.shape(state.peds.t0)[-1], jnp.shape(state.boxes)[-2], state.vehicle is not None)
+        if got != want:
+            raise ValueError(f"the state is not one of scene {lay.name!r}: it has {got}, the scene {want}; "
+                             "step a state that this env's reset made")
 
     # ------------------------------------------------------------------ checked mode
     def _checking(self, *args) -> bool:
@@ -191,7 +216,8 @@ class Env(Environment):
             accel=zero,
             t=jnp.zeros((), jnp.int32),
             difficulty=difficulty,
-            peds=actors.sample_pedestrians(k_ped, lay, difficulty),
+            peds=actors.vary_pedestrians(jax.random.fold_in(k_ped, 1), actors.sample_pedestrians(k_ped, lay, difficulty),
+                                         lay, params.ped_start_jitter, params.ped_stripe_prob),
             boxes=jnp.stack(boxes) if boxes else jnp.zeros((0, 5)),
             box_on=jnp.stack(box_on) if box_on else jnp.zeros((0,), bool),
             barrier_centre=centre,
@@ -213,7 +239,8 @@ class Env(Environment):
         """One step (step_seconds) under action (v_f m/s, l_f m) without the observation:
         (state, reward, terminated, info). The state's `ogm` is still the previous step's.
 
-        The action (2,) is clipped into the action space; another shape raises ValueError. A
+        A state of another scene raises ValueError (`check_state`). The action (2,) is clipped
+        into the action space; another shape raises ValueError. A
         non-finite action raises in checked mode; otherwise it is replaced by "hold speed and
         offset" and info["invalid_action"] is set. A step of an episode that has ended is a no-op:
         the state stays, the reward is 0, terminated / truncated repeat, info["episode_over"] is
@@ -221,6 +248,7 @@ class Env(Environment):
         current one). `key` is unused (the scene is random only at reset).
         """
         del key
+        self.check_state(state, params)
         dyn, lay = params.dynamics, params.layout
         action = jnp.asarray(action, jnp.float32)
         if action.shape != ACTION_SHAPE:
@@ -239,8 +267,11 @@ class Env(Environment):
             ego, peds, survival = carry
             new = dynamics.substep(ego, action, dyn)
             t_to = t_start + (k + 1) * h
-            # Pedestrians walk on, giving way to the ego where it stands (`actors.walk`).
-            peds = actors.walk(peds, t_to - h, t_to, ego_box(new, params), lay)
+            # Pedestrians walk on, giving way to the ego where it stands, and on the crossing to
+            # the ego as it was at the sub-step's start (SUMO's crossing rule; `actors.walk`).
+            half = 0.5 * lay.ego.length
+            peds = actors.walk(peds, t_to - h, t_to, ego_box(new, params), lay,
+                               crossing_vehicle=(ego.s + half, ego.s - half, ego.v))
             p = collision.collision_probability(state.replace(peds=peds), new, t_to, params)
             # Freeze the ego once it has surely collided (the hard mode's first colliding sub-step).
             ego = jax.tree.map(lambda a, b: jnp.where(survival <= 0.0, a, b), ego, new)

@@ -28,11 +28,13 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from jaxocc.checks import POSITIVE, POSITIVE_INT, Range, check, check_fields
 from jaxocc.sim import fusion, geometry
 
 FREE = 0.0
 UNKNOWN = 0.5
 OCCUPIED = 1.0
+_SAMPLES = Range(2, integer=True)  # beams and surface samples
 
 
 @struct.dataclass
@@ -50,21 +52,10 @@ class GridParams:
     max_range: float = 50.0  # LIDAR range, m
 
     def validate(self) -> None:
-        """Raise ValueError on a non-positive size, resolution, beam count or range."""
-        if not isinstance(self.size, int) or self.size <= 0:
-            raise ValueError(f"grid size must be a positive int, got {self.size!r}")
-        for name in ("n_beams", "box_samples", "ped_samples", "barrier_samples"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 2:
-                raise ValueError(f"grid {name} must be an int >= 2, got {value!r}")
-        if not float(self.resolution) > 0:
-            raise ValueError(f"grid resolution must be > 0 (m per cell), got {self.resolution!r}")
-        if not 0 <= float(self.behind) < self.size * float(self.resolution):
-            raise ValueError(
-                f"grid behind must be in [0, size * resolution) m, got {self.behind!r}"
-            )
-        if not isinstance(self.max_range, jax.core.Tracer) and not float(self.max_range) > 0:
-            raise ValueError(f"grid max_range must be > 0 (m), got {self.max_range!r}")
+        """Raise ValueError naming a field out of its range (a traced max_range passes)."""
+        check_fields(self, dict(size=POSITIVE_INT, n_beams=_SAMPLES, box_samples=_SAMPLES, ped_samples=_SAMPLES,
+                                barrier_samples=_SAMPLES, resolution=POSITIVE, max_range=POSITIVE), "grid.")
+        check("grid.behind", self.behind, Range(0.0, self.size * self.resolution, open_high=True))
 
     @property
     def ahead(self):

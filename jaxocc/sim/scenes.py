@@ -18,6 +18,8 @@ from typing import Optional, Tuple
 
 from flax import struct
 
+from jaxocc.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE, POSITIVE_INT, PROBABILITY, Pair, check, check_fields
+
 Range = Tuple[float, float]
 PerDifficulty = Tuple[float, float, float, float, float]
 
@@ -125,7 +127,14 @@ class SceneLayout:
     stopped_vehicle: Optional[StoppedVehicle] = None
 
     def validate(self) -> "SceneLayout":
-        """Raise ValueError on parts that do not fit together; return self."""
+        """Raise ValueError on a number out of its range (naming it; traced values pass) or on
+        parts that do not fit together; return self."""
+        check("layout.time_limit", self.time_limit, POSITIVE_INT)
+        if self.road.curve_radius is not None:
+            check("layout.road.curve_radius", self.road.curve_radius, POSITIVE)
+        for part, ranges in _RANGES.items():
+            if getattr(self, part) is not None:
+                check_fields(getattr(self, part), ranges, f"layout.{part}.")
         if self.crosswalk is not None and self.road.curved:
             raise ValueError("a crosswalk is only supported on a straight road")
         if self.pedestrians is not None and (self.crosswalk is None or self.occluder is None):
@@ -134,6 +143,21 @@ class SceneLayout:
             raise ValueError("a barrier is only supported inside a curved road")
         return self
 
+
+# The range of each number of a layout's parts (a per-difficulty tuple: of each entry).
+_RANGES = {
+    "road": dict(length=POSITIVE, lane_width=POSITIVE, sidewalk_width=NON_NEGATIVE, speed_limit=POSITIVE,
+                 lanes_left=NON_NEGATIVE_INT),
+    "ego": dict(length=POSITIVE, width=POSITIVE, speed0_range=Pair(NON_NEGATIVE)),
+    "crosswalk": dict(s=NON_NEGATIVE, width=POSITIVE),
+    "occluder": dict(length=POSITIVE, width=POSITIVE, end_s=NON_NEGATIVE, gap=NON_NEGATIVE),
+    "pedestrians": dict(count=POSITIVE_INT, radius=POSITIVE, speed_range=Pair(NON_NEGATIVE),
+                        spawn_time_range=Pair(NON_NEGATIVE), spawn_depth_range=Pair(NON_NEGATIVE),
+                        far_margin=NON_NEGATIVE, wait_margin=NON_NEGATIVE),
+    "barrier": dict(gap=NON_NEGATIVE),
+    "stopped_vehicle": dict(prob=PROBABILITY, s_range=Pair(NON_NEGATIVE), length=POSITIVE, width=POSITIVE,
+                            clear_time_range=Pair(NON_NEGATIVE), accel=POSITIVE, cruise_speed=POSITIVE),
+}
 
 EGO = Ego(length=4.5, width=1.8, speed0_range=(0.5, 1.0))  # speed0_range is replaced per scene
 

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from jaxocc.checks import POSITIVE, POSITIVE_INT, PROBABILITY, Range, check, check_interval
 from jaxocc.sim import actors, ogm, road
 from jaxocc.sim.dynamics import DynamicsParams, EgoState
 from jaxocc.sim.ogm import GridParams
@@ -41,6 +42,14 @@ def check_difficulty(d) -> None:
         raise bad
 
 
+START_JITTER = Range(-2.0, 2.0)  # s: the range of ped_start_jitter's ends
+# The training params' pedestrian variety, from SUMO's persons against the JAX walk (python -m
+# benchmarks.pedestrians, 800 persons of 200 scenes): the 5th to 95th percentile of the time they
+# enter the road against the JAX pedestrians (-0.13 to +0.61 s), and the share that crosses on a
+# stripe nearer the centre line (280 of 800).
+TRAINING_VARIETY = {"ped_start_jitter": (-0.13, 0.61), "ped_stripe_prob": 0.35}
+
+
 @struct.dataclass
 class EnvParams:
     """Everything that configures an episode. Float fields may be traced (no recompile)."""
@@ -55,23 +64,28 @@ class EnvParams:
     # temperature (m); the step carries a collision probability instead of ending the episode.
     smooth: bool = struct.field(pytree_node=False, default=False)
     temperature: Any = 0.0
+    # The pedestrians' variety (`actors.vary_pedestrians`): domain randomisation against the JAX
+    # walk, on in training (`TRAINING_VARIETY`, `Env.training_params`), off (these defaults) in
+    # evaluation and in the paired SUMO replays.
+    ped_start_jitter: Any = (0.0, 0.0)  # s: each pedestrian's t0 moved by U(low, high)
+    ped_stripe_prob: Any = 0.0  # probability that a pedestrian crosses one stripe nearer the centre line
 
     def validate(self) -> "EnvParams":
         """Raise ValueError on a bad concrete value; return self. Traced values are not checked."""
         self.grid.validate()
         self.layout.validate()
+        self.dynamics.validate()
         check_difficulty(self.difficulty)
-        m = self.max_steps
-        if _concrete(m) and not int(m) > 0:
-            raise ValueError(f"max_steps must be > 0, got {m!r}")
+        check("max_steps", self.max_steps, POSITIVE_INT)
+        check("speed_scale", self.speed_scale, POSITIVE)
+        check_interval("ped_start_jitter", self.ped_start_jitter, START_JITTER)
+        check("ped_stripe_prob", self.ped_stripe_prob, PROBABILITY)
         temp = self.temperature
         if _concrete(temp):
-            if not float(np.min(temp)) >= 0:
-                raise ValueError(f"temperature must be >= 0 (m; 0 is the hard simulator), got {temp!r}")
+            if not (np.all(np.isfinite(temp)) and float(np.min(temp)) >= 0):
+                raise ValueError(f"temperature must be >= 0 and finite (m; 0 is the hard simulator), got {temp!r}")
             if not self.smooth and float(np.max(temp)) != 0:
                 raise ValueError("a temperature only applies in the smooth mode: pass smooth=True")
-        if self.dynamics.n_substeps <= 0:
-            raise ValueError(f"n_substeps must be > 0, got {self.dynamics.n_substeps!r}")
         return self
 
 

@@ -35,12 +35,12 @@ def save_checkpoint(path: pathlib.Path, cfg: RunConfig, ts, chunks_done: int) ->
 def _config_difference(saved: dict, current: dict) -> str:
     """The settings that differ, each with the value in force on both sides (a default where a
     side did not override it)."""
-    agent = current.get("agent")
+    agent, scenario = current.get("agent"), current.get("scenario", "pedestrian_crossing")
     saved = {**saved, **saved.pop("settings", {})}  # name the setting that differs
     current = {**current, **current.pop("settings", {})}
 
     def value(cfg, k):
-        return cfg[k] if k in cfg else config.default_setting(agent, k)
+        return cfg[k] if k in cfg else config.default_setting(agent, k, scenario)
 
     diffs = [f"{k}: checkpoint {value(saved, k)!r}, now {value(current, k)!r}"
              for k in sorted(set(saved) | set(current)) if saved.get(k) != current.get(k)]
@@ -49,7 +49,7 @@ def _config_difference(saved: dict, current: dict) -> str:
 
 def load_checkpoint(path: pathlib.Path, run):
     """(train state, chunks done) from `path` for `run` (a `jaxocc.training.run.Run`); raises
-    CheckpointError with the reason."""
+    CheckpointError with the reason (corrupt, of another config, or holding NaN or inf)."""
     try:
         payload = serialization.msgpack_restore(path.read_bytes())
     except Exception as e:
@@ -83,6 +83,7 @@ def load_checkpoint(path: pathlib.Path, run):
     flat, treedef = jax.tree.flatten(template)
     if len(leaves) != len(flat):
         raise CheckpointError(f"{path} holds {len(leaves)} arrays where this run has {len(flat)}")
+    names = [jax.tree_util.keystr(k) for k, _ in jax.tree_util.tree_flatten_with_path(template)[0]]
     restored = []
     for i, want in enumerate(flat):
         got = leaves.get(str(i))
@@ -91,5 +92,8 @@ def load_checkpoint(path: pathlib.Path, run):
         if tuple(got.shape) != tuple(want.shape) or got.dtype != want.dtype:
             raise CheckpointError(f"{path}: array {i} is {got.dtype}{list(got.shape)}, "
                                   f"this run needs {want.dtype}{list(want.shape)}")
+        if np.issubdtype(got.dtype, np.floating) and not np.all(np.isfinite(got)):
+            raise CheckpointError(f"{path} holds NaN or inf in array {i} (the train state's {names[i]}): it cannot "
+                                  "be resumed; delete it to start over, or restore a good copy")
         restored.append(jnp.asarray(got))
     return run.place(jax.tree.unflatten(treedef, restored)), int(payload["chunks_done"])

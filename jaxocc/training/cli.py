@@ -12,9 +12,10 @@ from jaxocc.training.run import TrainingError, train
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description="Train a jaxocc agent (see jaxocc.training.run).")
+    parser = argparse.ArgumentParser(allow_abbrev=False, description="Train a jaxocc agent (see jaxocc.training.run).")
     parser.add_argument("--agent", required=True, help=f"one of: {', '.join(agents.AGENTS)}")
-    parser.add_argument("--scenario", default="pedestrian_crossing", help=f"one of: {', '.join(SCENES)}")
+    parser.add_argument("--scenario", "--env", dest="scenario", default="pedestrian_crossing",
+                        help=f"a scene ({', '.join(SCENES)}) or a gymnax task, gymnax:ENV-ID (e.g. gymnax:CartPole-v1)")
     parser.add_argument("--steps", type=int, default=500_000, help="env steps per seed")
     parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
@@ -29,7 +30,7 @@ def main(argv=None):
         cfg = RunConfig(agent=args.agent, scenario=args.scenario, steps=args.steps, seeds=args.seeds,
                         seed=args.seed, chunk=args.chunk, checkpoint_every=args.checkpoint_every,
                         settings=parse_settings(args.set)).validate()
-        out = args.out or pathlib.Path("runs") / f"{args.agent}-{args.scenario}"
+        out = args.out or pathlib.Path("runs") / f"{args.agent}-{args.scenario.replace(':', '-')}"
         if cfg.steps_trained != cfg.steps:
             print(f"note: --steps {cfg.steps:,} trains {cfg.steps_trained:,} env steps per seed: a run trains whole "
                   f"chunks of {cfg.steps_per_chunk:,} env steps (--chunk {cfg.chunk} vector steps of all envs); "

@@ -1,4 +1,5 @@
-"""A training run's config: agent, scene, env steps, seeds, chunking and field overrides."""
+"""A training run's config: agent, env (a driving scene or a gymnax task), env steps, seeds,
+chunking and field overrides."""
 from __future__ import annotations
 
 import dataclasses
@@ -6,12 +7,19 @@ import math
 from typing import Any
 
 from jaxocc import agents
+from jaxocc.sim import gymnax_env
 from jaxocc.sim.scenes import SCENES
-from jaxocc.training.loop import LoopConfig
+from jaxocc.training.loop import LoopConfig, split_settings
 
 # Collection defaults for the driving scenes (see the README's training section for why).
 DRIVING_LOOP = dict(num_envs=16, batch_size=64, buffer_size=50_000, learning_starts=2_000,
                     updates_per_step=1, obs_quantum=1.0 / 200.0, curriculum_period=50_000)
+
+
+def loop_defaults(scenario: str) -> dict:
+    """The loop settings a run on `scenario` starts from: DRIVING_LOOP for a driving scene (its
+    curriculum, uint8 observations), LoopConfig's own defaults for a gymnax task."""
+    return {} if gymnax_env.is_gymnax(scenario) else DRIVING_LOOP
 
 
 @dataclasses.dataclass(frozen=True)
@@ -19,7 +27,7 @@ class RunConfig:
     """One training run: `steps` env steps per seed for `seeds` seeds of agent `agent`."""
 
     agent: str
-    scenario: str = "pedestrian_crossing"
+    scenario: str = "pedestrian_crossing"  # a driving scene, or "gymnax:ENV-ID" (e.g. gymnax:CartPole-v1)
     steps: int = 500_000
     seeds: int = 1
     seed: int = 0
@@ -29,17 +37,25 @@ class RunConfig:
 
     def validate(self) -> "RunConfig":
         agents.family(self.agent)
-        if self.scenario not in SCENES:
-            raise ValueError(f"unknown scenario {self.scenario!r}; valid scenarios: {', '.join(SCENES)}")
+        if gymnax_env.is_gymnax(self.scenario):
+            gymnax_env.make(self.scenario)  # an unknown id: ValueError with the valid ones
+        elif self.scenario not in SCENES:
+            raise ValueError(f"unknown scenario {self.scenario!r}; valid scenarios: {', '.join(SCENES)}, "
+                             f"or {gymnax_env.PREFIX}ENV-ID for a gymnax task")
         for name in ("steps", "seeds", "chunk", "checkpoint_every"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        check_settings(self.agent, dict(self.settings), self.scenario)
         return self
 
     @property
     def steps_per_chunk(self) -> int:
         """Env steps per seed in one compiled chunk: `chunk` vector steps of num_envs envs."""
-        return self.chunk * dict(self.settings).get("num_envs", DRIVING_LOOP["num_envs"])
+        return self.chunk * dict(self.settings).get("num_envs", self.loop_config().num_envs)
+
+    def loop_config(self) -> LoopConfig:
+        """The run's LoopConfig: `loop_defaults` of its scenario with its loop overrides."""
+        return LoopConfig(**{**loop_defaults(self.scenario), **split_settings(dict(self.settings))[0]})
 
     @property
     def steps_trained(self) -> int:
@@ -50,11 +66,21 @@ class RunConfig:
         return dict(dataclasses.asdict(self), settings=dict(self.settings))
 
 
-def default_setting(agent: str, key: str):
-    """The value in force for setting `key` when a run of `agent` does not override it (None for
-    a name that is no setting)."""
-    if key in DRIVING_LOOP:
-        return DRIVING_LOOP[key]
+def check_settings(agent: str, settings: dict, scenario: str = "pedestrian_crossing") -> None:
+    """Raise ValueError, naming the setting, its value and its range, unless `settings` (overrides
+    of LoopConfig and agent config fields, over `loop_defaults(scenario)`) are valid for a run of
+    `agent`: the one check of every --set, made before any work (`LoopConfig.validate`,
+    `agents.config`)."""
+    loop_fields, agent_fields = split_settings(settings)
+    LoopConfig(**{**loop_defaults(scenario), **loop_fields}).validate()
+    agents.config(agent, **agent_fields)
+
+
+def default_setting(agent: str, key: str, scenario: str = "pedestrian_crossing"):
+    """The value in force for setting `key` when a run of `agent` on `scenario` does not override
+    it (None for a name that is no setting)."""
+    if key in loop_defaults(scenario):
+        return loop_defaults(scenario)[key]
     if key in LoopConfig.__dataclass_fields__:
         return LoopConfig.__dataclass_fields__[key].default
     try:

@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxocc.checks import NON_NEGATIVE_INT, POSITIVE_INT, PROBABILITY, check_fields
 from jaxocc.training import buffer as replay
 from jaxocc.sim.scenes import N_DIFFICULTIES
 
@@ -46,15 +47,19 @@ class LoopConfig:
     curriculum_period: int = struct.field(pytree_node=False, default=0)  # env steps; 0: fixed
 
     def validate(self) -> "LoopConfig":
-        for name in ("num_envs", "batch_size", "buffer_size", "updates_per_step"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("learning_starts", "curriculum_period", "obs_quantum"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if self.batch_size > self.buffer_size:
-            raise ValueError(f"batch_size {self.batch_size} is larger than the buffer ({self.buffer_size})")
+        """Raise ValueError naming a setting out of its range (`LOOP_RANGES`); return self."""
+        check_fields(self, LOOP_RANGES)
+        for name in ("batch_size", "num_envs"):
+            if getattr(self, name) > self.buffer_size:
+                raise ValueError(f"{name} {getattr(self, name)} is larger than the buffer (buffer_size "
+                                 f"{self.buffer_size}): raise buffer_size or lower {name}")
         return self
+
+
+# The range of each LoopConfig field (an obs_quantum of 0 stores float32 observations).
+LOOP_RANGES = dict(num_envs=POSITIVE_INT, batch_size=POSITIVE_INT, buffer_size=POSITIVE_INT,
+                   learning_starts=NON_NEGATIVE_INT, updates_per_step=POSITIVE_INT, obs_quantum=PROBABILITY,
+                   curriculum_period=NON_NEGATIVE_INT)
 
 
 def split_settings(settings: dict):

@@ -28,11 +28,12 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from jaxocc import agents
 from jaxocc.agents import policies
-from jaxocc.files import atomic_write, check_writable
+from jaxocc.files import FolderLock, atomic_write, check_writable
+from jaxocc.sim import gymnax_env
 from jaxocc.sim.env import make
 from jaxocc.training.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
-from jaxocc.training.config import DRIVING_LOOP, RunConfig
-from jaxocc.training.loop import Loop, LoopConfig, split_settings
+from jaxocc.training.config import RunConfig
+from jaxocc.training.loop import Loop, split_settings
 
 
 class TrainingError(RuntimeError):
@@ -44,11 +45,14 @@ class Run:
 
     def __init__(self, cfg: RunConfig):
         self.cfg = cfg.validate()
-        self.env = make(cfg.scenario)
-        self.env_params = self.env.make_params(difficulty=1)
-        loop_fields, agent_fields = split_settings(dict(cfg.settings))
+        if gymnax_env.is_gymnax(cfg.scenario):
+            self.env, self.env_params = gymnax_env.make(cfg.scenario)
+        else:
+            self.env = make(cfg.scenario)
+            self.env_params = self.env.training_params(difficulty=1)  # the pedestrians' variety on
+        _, agent_fields = split_settings(dict(cfg.settings))
         self.agent = agents.make(cfg.agent, self.env, self.env_params, **agent_fields)
-        self.loop = Loop(self.env, self.env_params, self.agent, LoopConfig(**{**DRIVING_LOOP, **loop_fields}))
+        self.loop = Loop(self.env, self.env_params, self.agent, cfg.loop_config())
         self.obs_shape = self.env.observation_space(self.env_params).shape
         self.steps_per_chunk = cfg.steps_per_chunk
         self.n_chunks = cfg.steps_trained // cfg.steps_per_chunk
@@ -154,8 +158,16 @@ def train(cfg: RunConfig, out, resume: bool = False, progress: bool = True, comm
     """Run (or resume) training into directory `out`; returns the final train state.
 
     stop_after_chunks stops early after that many chunks of this call, as a kill would (for tests).
+    Holds OUT's lock (`jaxocc.files.FolderLock`) throughout: a second writer to OUT is refused.
     """
     out = check_writable(out)
+    with FolderLock(out, command or f"jaxocc.training.run.train({cfg.agent}, {cfg.scenario})"):
+        return _train(cfg, out, resume, progress, command, stop_after_chunks)
+
+
+def _train(cfg: RunConfig, out: pathlib.Path, resume: bool, progress: bool, command: str,
+           stop_after_chunks: int | None):
+    """`train`'s body, run while it holds OUT's lock."""
     run = Run(cfg)
     ckpt = out / "checkpoint.msgpack"
     metrics_path = out / "metrics.jsonl"

@@ -1,0 +1,329 @@
+"""What SUMO's persons do at the crossing that the JAX pedestrians do not: the stripes they take
+on the footway and the crossing when others are there, and the spread of their timing and speed.
+
+    python -m benchmarks.pedestrians [--scenes 200] [--trials 280] [--seed 0]
+        [--out benchmarks/results/pedestrians.json]
+
+Part 1, the persons among themselves:
+
+For each of --scenes random crossing scenes (difficulty 5, the JAX env's own draw from the seed),
+the real `SumoEnv` runs 25 s of 0.1 s SUMO steps with the ego parked 175 m down the road (nobody
+in the persons' way but each other), recording every person's position on every step; the JAX
+pedestrians of the same scene walk the same 25 s (`jaxocc.sim.actors.walk`, sub-step by
+sub-step, the same far ego). Per person it measures:
+- its lateral place on the crossing (the mean s of its centre while it is on the road, against
+  the JAX path's `crosswalk.s + CROSSING_STRIPE`), and on the footway (its mean l there, against
+  the JAX `footway_centre + FOOTWAY_STRIPE`); the stripe = that offset / SUMO's stripe width;
+- when it enters the road (its centre past the near edge) and leaves it (past the far edge),
+  against the JAX pedestrian of the same scene, and its speed across the road against its
+  sampled speed.
+Each person is put in one of two groups: "alone" where no other person is on the crossing or
+within 3 m of it when it reaches the road, "with others" otherwise.
+
+Part 2, a person and a vehicle on the crossing: --trials runs of one lone person (speed 1.2-1.8
+m/s) and the ego driving through the crossing at a constant speed (2 to 10 m/s), timed so that it
+reaches the crosswalk from 2.5 s before to 2.3 s after the person reaches the road. On every
+sub-step it records whether the person moved, where the ego's front and rear were before the
+step, and the person's l; the same trial replayed in JAX (`actors.walk` with the env's
+`crossing_vehicle`) gives the JAX person's l. Per ego speed it prints where SUMO's person stopped
+(the least front, SUMO-step before, at which a person on the ego lane stood) and was released
+(the greatest rear at which it still stood), and how often the JAX person is within 0.3 m of
+SUMO's (all sub-steps the person spends near the road).
+
+Prints both tables and writes the summaries and part 1's per-person rows as JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import json
+import pathlib
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxocc.files import atomic_write, check_writable
+from jaxocc.sim import actors
+from jaxocc.sim.state import ego_box
+
+STRIPE_WIDTH = 0.64  # m: SUMO's --pedestrian.striping.stripe-width default
+SECONDS = 25.0  # s walked per scene: every person has crossed by then (t0 <= 8 s, >= 1 m/s)
+EGO_S = 250.0  # m: where the ego is parked, out of everyone's way
+COMPANY = 3.0  # m: another person this close (or on the crossing) when one reaches the road
+
+
+def jax_tracks(env, params, scene, steps: int, dt: float) -> np.ndarray:
+    """(steps, n, 2) JAX pedestrians' centres after each sub-step of `scene` (ego parked)."""
+    lay = params.layout
+    box = ego_box(scene.ego, params)
+
+    def body(peds, k):
+        peds = actors.walk(peds, k * dt, (k + 1) * dt, box, lay)
+        return peds, actors.position_along(peds, peds.walked)
+
+    return jax.lax.scan(body, scene.peds, jnp.arange(steps, dtype=jnp.float32))[1]
+
+
+def crossings(track: np.ndarray, lay, dt: float) -> dict:
+    """Of one person's (steps, 2) track (NaN before it appears): when it enters and leaves the
+    road (s, interpolated), its mean s on the road, its mean l on the footway."""
+    y, x = track[:, 1], track[:, 0]
+    on = np.isfinite(y)
+    out = {}
+    for name, edge in (("enter", lay.road.right_edge), ("leave", lay.road.left_edge)):
+        past = np.flatnonzero(on & (y > edge))
+        if past.size == 0 or past[0] == 0 or not on[past[0] - 1]:
+            out[name] = None
+            continue
+        k = past[0]
+        f = (edge - y[k - 1]) / max(y[k] - y[k - 1], 1e-9)
+        out[name] = float((k + f) * dt)  # track[k] is after sub-step k + 1, i.e. at time (k + 1) dt
+    road = on & (y > lay.road.right_edge + 0.5) & (y < lay.road.left_edge - 0.5)
+    out["cross_s"] = float(x[road].mean()) if road.any() else None
+    foot = on & (x < lay.crosswalk.s - actors.FOOTWAY_CORNER - 0.5)
+    out["footway_l"] = float(y[foot].mean()) if foot.any() else None
+    return out
+
+
+def company(tracks: np.ndarray, i: int, k: int, lay) -> int:
+    """How many others are on the crossing (road or its entry zone) or within COMPANY m of person
+    i at step k."""
+    p = tracks[k, i]
+    others = np.delete(tracks[k], i, axis=0)
+    ok = np.isfinite(others[:, 0])
+    near = ok & (np.linalg.norm(others - p, axis=1) < COMPANY)
+    on_crossing = ok & (others[:, 1] > lay.road.right_edge - 1.0) & (others[:, 1] < lay.road.left_edge)
+    return int(np.sum(near | on_crossing))
+
+
+def measure(n_scenes: int, seed: int, log=print) -> list:
+    from sumo_bridge import SumoEnv
+
+    rows = []
+    with SumoEnv("pedestrian_crossing", difficulty=5) as env:
+        params, lay = env.params, env.layout
+        dt = env.step_length
+        steps = int(round(SECONDS / dt))
+        jax_walk = jax.jit(lambda sc: jax_tracks(env.jax_env, params, sc, steps, dt))
+        lone_l = float(actors.footway_centre(lay, 5)) + actors.FOOTWAY_STRIPE
+        lone_s = lay.crosswalk.s + actors.CROSSING_STRIPE
+        t = env.traci
+        start = time.time()
+        for sc in range(n_scenes):
+            scene = env.sample_scene(key=jax.random.fold_in(jax.random.PRNGKey(seed), sc))
+            scene = scene.replace(ego=scene.ego.replace(s=jnp.float32(EGO_S), v=jnp.float32(0.0)))
+            env.reset(seed=sc, scene=scene)
+            n = lay.pedestrians.count
+            sumo = np.full((steps, n, 2), np.nan)
+            for k in range(steps):
+                env.move_ego(scene.ego)
+                t.simulationStep()
+                for pid in t.person.getIDList():
+                    sumo[k, int(pid[3:])] = t.person.getPosition(pid)
+            jx = np.asarray(jax_walk(scene))
+            t0 = np.asarray(scene.peds.t0)
+            for i in range(n):
+                # The JAX track from the pedestrian's t0 on (its position before is its start).
+                jtrack = jx[:, i].copy()
+                jtrack[(np.arange(steps) + 1) * dt < t0[i]] = np.nan
+                s_, j_ = crossings(sumo[:, i], lay, dt), crossings(jtrack, lay, dt)
+                entry_k = None if s_["enter"] is None else min(int(s_["enter"] / dt), steps - 1)
+                speed = float(scene.peds.speed[i])
+                row = {"scene": sc, "ped": i, "t0": float(t0[i]), "speed": speed,
+                       "others": None if entry_k is None else company(sumo, i, entry_k, lay),
+                       "sumo": s_, "jax": j_}
+                if s_["cross_s"] is not None:
+                    row["crossing_offset"] = s_["cross_s"] - lone_s
+                if s_["footway_l"] is not None:
+                    row["footway_offset"] = s_["footway_l"] - lone_l
+                for name in ("enter", "leave"):
+                    if s_[name] is not None and j_[name] is not None:
+                        row[f"{name}_gap"] = s_[name] - j_[name]
+                if s_["enter"] is not None and s_["leave"] is not None:
+                    row["cross_speed_ratio"] = (lay.road.left_edge - lay.road.right_edge) / (
+                        s_["leave"] - s_["enter"]) / speed
+                rows.append(row)
+            if (sc + 1) % 25 == 0:
+                log(f"  {sc + 1}/{n_scenes} scenes ({time.time() - start:.0f} s)")
+    return rows
+
+
+SPEEDS = (2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)  # m/s: the ego's speeds in part 2
+
+
+def vehicle_trial(env, trial: int):
+    """Part 2's scene `trial`: one lone person, the ego at a constant speed (its EnvState, speed)."""
+    lay = env.layout
+    v = SPEEDS[trial % len(SPEEDS)]
+    base = env.sample_scene(trial)
+    speed = 1.2 + 0.6 * ((trial * 7) % 10) / 10
+    peds = base.peds.replace(t0=jnp.asarray([0.0] + [1e6] * (lay.pedestrians.count - 1), jnp.float32),
+                             speed=jnp.full((lay.pedestrians.count,), speed, jnp.float32),
+                             waypoints=base.peds.waypoints.at[0, 0, 0].set(lay.crosswalk.s - actors.FOOTWAY_CORNER - 1.0))
+    t_ped = 7.5 / speed + (trial // len(SPEEDS)) % 40 * 0.12 - 2.5  # s: from 2.5 s early to 2.3 s late
+    s0 = lay.crosswalk.s - 0.5 * lay.crosswalk.width - 0.5 * lay.ego.length - v * t_ped
+    return base.replace(peds=peds, ego=base.ego.replace(s=jnp.float32(s0), l=jnp.float32(0.0), v=jnp.float32(v))), v
+
+
+def jax_vehicle_tracks(params, scene, v, steps: int, crossing_rule: bool = True):
+    """(steps,) the JAX person's l after each sub-step of a part-2 trial, as the env walks it
+    (without SUMO's crossing rule where `crossing_rule` is False: the walk before issue 29)."""
+    from jaxocc.sim import dynamics
+
+    lay, half = params.layout, 0.5 * params.layout.ego.length
+    action = jnp.stack([v, jnp.float32(0.0)])
+    h = params.dynamics.step_seconds / params.dynamics.n_substeps
+
+    def body(carry, k):
+        ego, peds = carry
+        new = dynamics.substep(ego, action, params.dynamics)
+        vehicle = (ego.s + half, ego.s - half, ego.v) if crossing_rule else None
+        peds = actors.walk(peds, k * h, (k + 1) * h, ego_box(new, params), lay, crossing_vehicle=vehicle)
+        return (new, peds), actors.position_along(peds, peds.walked)[0, 1]
+
+    return jax.lax.scan(body, (scene.ego, scene.peds), jnp.arange(steps, dtype=jnp.float32))[1]
+
+
+def measure_vehicle(trials, log=print) -> list:
+    """Part 2's sub-step rows of the trials `trials` (an int n: trials 0..n-1; or their indices)."""
+    from jaxocc.sim import dynamics
+    from sumo_bridge import SumoEnv
+
+    rows = []
+    with SumoEnv("pedestrian_crossing", difficulty=5) as env:
+        params, lay, t = env.params, env.layout, env.traci
+        dyn = params.dynamics
+        steps = 16 * dyn.n_substeps
+        replay = jax.jit(lambda sc, v: jax_vehicle_tracks(params, sc, v, steps))
+        before = jax.jit(lambda sc, v: jax_vehicle_tracks(params, sc, v, steps, crossing_rule=False))
+        trials = list(range(trials)) if isinstance(trials, int) else list(trials)
+        for done, trial in enumerate(trials, start=1):
+            scene, v = vehicle_trial(env, trial)
+            env.reset(seed=trial, scene=scene)
+            jy = np.asarray(replay(scene, jnp.float32(v)))
+            jy_before = np.asarray(before(scene, jnp.float32(v)))
+            ego, action, prev = env._ego, jnp.asarray([v, 0.0], jnp.float32), None
+            for k in range(steps):
+                s_before = float(ego.s)
+                ego = env._substep(ego, action)
+                env.move_ego(ego)
+                env._give_way(ego)
+                t.simulationStep()
+                pos = t.person.getPosition("ped0") if "ped0" in t.person.getIDList() else None
+                if pos is not None and prev is not None and -2.5 < prev[1] < 3.0:
+                    rows.append({"trial": trial, "v": v, "front": s_before + 0.5 * lay.ego.length,
+                                 "rear": s_before - 0.5 * lay.ego.length, "l": prev[1],
+                                 "moved": bool(np.hypot(pos[0] - prev[0], pos[1] - prev[1]) > 1e-3),
+                                 "held_by_harness": "ped0" in env._held, "sumo_l": pos[1], "jax_l": float(jy[k]),
+                                 "jax_l_without_rule": float(jy_before[k])})
+                prev = pos
+            if done % 70 == 0:
+                log(f"  {done}/{len(trials)} trials")
+    return rows
+
+
+def summarise_vehicle(rows: list, lay) -> dict:
+    """Per ego speed: where SUMO's persons on the ego lane stopped and were released, and how
+    often the JAX person is within 0.3 m of SUMO's."""
+    out = {}
+    lane = (lay.road.right_edge, lay.road.right_edge + lay.road.lane_width)
+    for v in SPEEDS:
+        rs = [r for r in rows if r["v"] == v]
+        stood = [r for r in rs if not r["moved"] and not r["held_by_harness"] and lane[0] < r["l"] < lane[1]]
+        out[f"{v:g}"] = {"sub_steps": len(rs),
+                         "stopped_front_min": min((r["front"] for r in stood), default=None),
+                         "stood_rear_max": max((r["rear"] for r in stood), default=None),
+                         "jax_within_0.3m": float(np.mean([abs(r["jax_l"] - r["sumo_l"]) < 0.3 for r in rs]))
+                         if rs else None,
+                         "jax_without_rule_within_0.3m": float(np.mean(
+                             [abs(r["jax_l_without_rule"] - r["sumo_l"]) < 0.3 for r in rs])) if rs else None}
+    return out
+
+
+def vehicle_table(summary: dict) -> str:
+    lines = ["| ego speed (m/s) | sub-steps | SUMO: least front at which a person stood (m) | "
+             "greatest rear at which it stood (m) | JAX person within 0.3 m of SUMO's | the same without "
+             "the crossing rule |", "|---" * 6 + "|"]
+    for v, s in summary.items():
+        f = (lambda x: "-" if x is None else f"{x:.2f}")
+        pct = (lambda x: "-" if x is None else f"{100 * x:.1f}%")
+        lines.append(f"| {v} | {s['sub_steps']} | {f(s['stopped_front_min'])} | {f(s['stood_rear_max'])} | "
+                     f"{pct(s['jax_within_0.3m'])} | {pct(s['jax_without_rule_within_0.3m'])} |")
+    return "\n".join(lines)
+
+
+def _stats(values) -> dict:
+    v = np.asarray([x for x in values if x is not None], np.float64)
+    if v.size == 0:
+        return {"n": 0}
+    return {"n": int(v.size), "mean": float(v.mean()), "sd": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+            "p05": float(np.percentile(v, 5)), "median": float(np.median(v)), "p95": float(np.percentile(v, 95))}
+
+
+def summarise(rows: list) -> dict:
+    out = {}
+    groups = {"all": rows, "alone": [r for r in rows if r["others"] == 0],
+              "with others": [r for r in rows if r["others"]]}
+    for g, rs in groups.items():
+        stripes = [int(round(r["crossing_offset"] / STRIPE_WIDTH)) for r in rs if "crossing_offset" in r]
+        foot = [int(round(r["footway_offset"] / STRIPE_WIDTH)) for r in rs if "footway_offset" in r]
+        out[g] = {"persons": len(rs),
+                  "crossing_offset": _stats(r.get("crossing_offset") for r in rs),
+                  "crossing_stripes": {str(k): stripes.count(k) for k in sorted(set(stripes))},
+                  "footway_offset": _stats(r.get("footway_offset") for r in rs),
+                  "footway_stripes": {str(k): foot.count(k) for k in sorted(set(foot))},
+                  "enter_gap": _stats(r.get("enter_gap") for r in rs),
+                  "leave_gap": _stats(r.get("leave_gap") for r in rs),
+                  "cross_speed_ratio": _stats(r.get("cross_speed_ratio") for r in rs)}
+    return out
+
+
+def table(summary: dict) -> str:
+    def f(s):
+        return "-" if not s.get("n") else f"{s['mean']:+.3f} +- {s['sd']:.3f} [{s['p05']:+.2f}, {s['p95']:+.2f}]"
+
+    lines = ["| group | persons | crossing offset (m) | crossing stripes | footway offset (m) | footway stripes | "
+             "entry gap SUMO - JAX (s) | exit gap (s) | speed across / sampled |", "|---" * 9 + "|"]
+    for g, s in summary.items():
+        lines.append(f"| {g} | {s['persons']} | {f(s['crossing_offset'])} | {s['crossing_stripes']} | "
+                     f"{f(s['footway_offset'])} | {s['footway_stripes']} | {f(s['enter_gap'])} | "
+                     f"{f(s['leave_gap'])} | {f(s['cross_speed_ratio'])} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, default=200, help="random crossing scenes (>= 1)")
+    parser.add_argument("--trials", type=int, default=280, help="part 2's person-and-vehicle trials (>= 0)")
+    parser.add_argument("--seed", type=int, default=0, help="the scenes' PRNG seed")
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("benchmarks/results/pedestrians.json"))
+    args = parser.parse_args(argv)
+    if args.scenes < 1:
+        parser.exit(2, f"error: --scenes must be >= 1, got {args.scenes}\n")
+    if args.trials < 0:
+        parser.exit(2, f"error: --trials must be >= 0, got {args.trials}\n")
+    try:
+        check_writable(args.out.parent)
+    except ValueError as e:
+        parser.exit(2, f"error: {e}\n")
+    rows = measure(args.scenes, args.seed)
+    summary = summarise(rows)
+    print(table(summary))
+    from jaxocc.sim.env import make
+
+    vehicle = measure_vehicle(args.trials)
+    vsummary = summarise_vehicle(vehicle, make("pedestrian_crossing").layout)
+    print(vehicle_table(vsummary))
+    command = "python -m benchmarks.pedestrians " + " ".join(sys.argv[1:] if argv is None else argv)
+    atomic_write(args.out, json.dumps({"command": command, "scenes": args.scenes, "seed": args.seed,
+                                       "summary": summary, "vehicle_trials": args.trials,
+                                       "vehicle_summary": vsummary, "persons": rows},
+                                      indent=1))
+    print(f"wrote {args.out}")
+    return summary, vsummary
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,142 @@
+"""SUMO's crossing rule in the JAX walk (`actors.crossing_blocked`, `actors.walk`'s
+`crossing_vehicle`) on hand-worked cases and against real SUMO, and the pedestrians' variety for
+training (`actors.vary_pedestrians`, `EnvParams.ped_start_jitter` / `ped_stripe_prob`)."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxocc.sim import actors
+from jaxocc.sim.env import make
+from jaxocc.sim.scenes import PEDESTRIAN_CROSSING
+from jaxocc.sim.state import TRAINING_VARIETY
+
+LAY = PEDESTRIAN_CROSSING  # crosswalk at s = 75, 4 m wide: its junction starts at 71.95 m
+FAR = jnp.array([-500.0, 0.0, 0.0, 2.25, 0.9])  # the vehicle box of the old rule, out of the way
+STRIPE = 75.0 + actors.CROSSING_STRIPE  # 76.04 m
+CORNER = (73.5, -7.69)
+ENTRY = 3.5 + float(np.hypot(STRIPE - CORNER[0], LAY.road.right_edge - CORNER[1]))  # walked at the road's edge
+
+
+def _ped(walked, speed=1.5):
+    wp = jnp.array([[[70.0, -7.69], list(CORNER), [STRIPE, LAY.road.right_edge], [STRIPE, 8.25]]])
+    return actors.Pedestrians(waypoints=wp, t0=jnp.zeros(1), speed=jnp.full(1, speed),
+                              walked=jnp.full(1, walked, jnp.float32))
+
+
+def _after(walked, front, v, speed=1.5):
+    """Distance walked after one 0.1 s sub-step with a vehicle of front `front` (m), 4.5 m long, at v."""
+    peds = actors.walk(_ped(walked, speed), 0.0, 0.1, FAR, LAY, crossing_vehicle=(front, front - 4.5, v))
+    return float(peds.walked[0])
+
+
+def test_the_hand_worked_thresholds():
+    on_road = ENTRY + 1.0
+    # 10 m/s: braking front 72 + 100 / 9 is far past the stripe; on the junction at 72 > 71.95.
+    assert _after(on_road, 72.0, 10.0) == pytest.approx(on_road)
+    assert _after(on_road, 71.9, 10.0) == pytest.approx(on_road + 0.15)  # not yet on the junction
+    # 2 m/s: braking front 75.9 + 4 / 9 = 76.34 < 76.04 + 0.40; 76.1 + 4 / 9 = 76.54 > 76.44.
+    assert _after(on_road, 75.9, 2.0) == pytest.approx(on_road + 0.15)
+    assert _after(on_road, 76.1, 2.0) == pytest.approx(on_road)
+    # Released once the rear has passed the stripe's near side (76.04 - 0.3 = 75.74).
+    assert _after(on_road, 75.7 + 4.5, 10.0) == pytest.approx(on_road)
+    assert _after(on_road, 75.8 + 4.5, 10.0) == pytest.approx(on_road + 0.15)
+
+
+def test_where_a_held_pedestrian_stands():
+    # Before the road it walks up to the road's edge, not past it.
+    assert _after(ENTRY - 0.05, 72.0, 10.0) == pytest.approx(ENTRY)
+    assert _after(ENTRY - 1.0, 72.0, 10.0) == pytest.approx(ENTRY - 0.85)  # on the sidewalk: walks on
+    # Past the ego lane (3.5 m of the crossing) it walks on; in it, it stands.
+    lane = LAY.road.lane_width
+    assert _after(ENTRY + lane + 0.1, 72.0, 10.0) == pytest.approx(ENTRY + lane + 0.25)
+    assert _after(ENTRY + lane - 0.1, 72.0, 10.0) == pytest.approx(ENTRY + lane - 0.1)
+    # Without the crossing vehicle, the old rule alone: it walks on.
+    peds = actors.walk(_ped(ENTRY + 1.0), 0.0, 0.1, FAR, LAY)
+    assert float(peds.walked[0]) == pytest.approx(ENTRY + 1.15)
+
+
+def test_the_env_holds_a_pedestrian_on_the_crossing_while_the_ego_drives_through():
+    env = make("pedestrian_crossing")
+    params = env.make_params(difficulty=5)
+    state = env.initial_state(jax.random.PRNGKey(0), params)
+    peds = _ped(ENTRY + 1.0).replace(waypoints=jnp.repeat(_ped(0.0).waypoints, 4, axis=0), t0=jnp.zeros(4),
+                                     speed=jnp.full(4, 1.5), walked=jnp.full(4, ENTRY + 1.0))
+    # The ego's front 5.5 m before the junction at 10 m/s: 1 m per sub-step, it is on the junction
+    # (front 72.45 m) at the start of sub-step 6, so the pedestrian walks sub-steps 0..5 only.
+    ego = state.ego.replace(s=jnp.float32(71.95 - 2.25 - 5.5), v=jnp.float32(10.0))
+    state = state.replace(peds=peds, ego=ego)
+    new = jax.jit(env.step_env)(jax.random.PRNGKey(1), state, jnp.array([10.0, 0.0]), params)[1]
+    walked = float(new.peds.walked[0]) - (ENTRY + 1.0)
+    assert walked == pytest.approx(6 * 0.15, abs=1e-4)
+
+
+def test_the_variety_is_off_by_default_and_bit_for_bit_the_old_scene():
+    env = make("pedestrian_crossing")
+    keys = jax.random.split(jax.random.PRNGKey(2), 64)
+    plain = jax.vmap(lambda k: env.initial_state(k, env.make_params(difficulty=5)))(keys)
+    peds = jax.vmap(lambda k: actors.sample_pedestrians(jax.random.split(k, 3)[1], LAY, 5))(keys)
+    np.testing.assert_array_equal(np.asarray(plain.peds.t0), np.asarray(peds.t0))
+    np.testing.assert_array_equal(np.asarray(plain.peds.waypoints), np.asarray(peds.waypoints))
+
+
+@pytest.mark.slow
+def test_the_training_params_vary_the_pedestrians_within_the_measured_range():
+    env = make("pedestrian_crossing")
+    keys = jax.random.split(jax.random.PRNGKey(3), 500)
+    plain = jax.vmap(lambda k: env.initial_state(k, env.make_params(difficulty=5)))(keys).peds
+    varied = jax.vmap(lambda k: env.initial_state(k, env.training_params(difficulty=5)))(keys).peds
+    lo, hi = TRAINING_VARIETY["ped_start_jitter"]
+    dt = np.asarray(varied.t0 - plain.t0)
+    moved = np.asarray(plain.t0) > -lo  # not clipped at t0 = 0
+    assert (dt[moved] >= lo - 1e-5).all() and (dt <= hi + 1e-5).all()
+    assert dt[moved].mean() == pytest.approx(0.5 * (lo + hi), abs=0.03)
+    shift = np.asarray(varied.waypoints[..., 2:, 0] - plain.waypoints[..., 2:, 0])
+    np.testing.assert_allclose(np.unique(shift), [-actors.STRIPE_WIDTH, 0.0], atol=1e-4)
+    assert (shift[..., 0] == shift[..., 1]).all()  # the entry and the far end move together
+    assert (shift[..., 0] != 0).mean() == pytest.approx(TRAINING_VARIETY["ped_stripe_prob"], abs=0.04)
+    np.testing.assert_array_equal(np.asarray(varied.speed), np.asarray(plain.speed))
+    assert make("curved_road").training_params().ped_stripe_prob == 0.0  # no pedestrians there
+
+
+@pytest.mark.parametrize("field, value", [("ped_start_jitter", (0.5, 0.1)), ("ped_start_jitter", (-3.0, 0.0)),
+                                          ("ped_start_jitter", 0.3), ("ped_stripe_prob", 1.5),
+                                          ("ped_stripe_prob", float("nan"))])
+def test_bad_variety_is_refused_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        make("pedestrian_crossing").make_params(**{field: value})
+
+
+def test_the_crossing_rule_follows_sumo_s_persons():
+    """Real SUMO: a lone person on the crossing and the ego at 6, 8 and 10 m/s, timed so that it
+    is on the junction while the person crosses: SUMO's person stands, and the JAX person stays
+    within 0.3 m of it on nearly every sub-step (before this rule: 65-76%)."""
+    from benchmarks import pedestrians
+
+    trials = [7 * j + i for j in (17, 20, 23, 26) for i in (4, 5, 6)]  # speeds 6, 8, 10 m/s
+    rows = pedestrians.measure_vehicle(trials, log=lambda *_: None)
+    stood = [r for r in rows if not r["moved"] and not r["held_by_harness"]]
+    assert len(stood) > 30  # SUMO's own rule held the person (not the harness's)
+    agree = np.mean([abs(r["jax_l"] - r["sumo_l"]) < 0.3 for r in rows])
+    before = np.mean([abs(r["jax_l_without_rule"] - r["sumo_l"]) < 0.3 for r in rows])
+    assert agree >= 0.97 and before < 0.9
+
+
+def test_the_measurement_reads_a_track_by_hand():
+    """benchmarks.pedestrians.crossings: a person at 1 m/s along x = 76.04 from l = -4 (NaN for
+    the first 5 sub-steps, before it appears) enters the road (l = -1.75) at t = 0.5 + 2.25 s and
+    leaves it (l = 5.25) 7 s later."""
+    from benchmarks import pedestrians
+
+    t = 0.1 * (np.arange(150) + 1)
+    track = np.stack([np.full(150, STRIPE), -4.0 + np.clip(t - 0.6, 0.0, None)], axis=1)
+    track[:5] = np.nan
+    out = pedestrians.crossings(track, LAY, 0.1)
+    assert out["enter"] == pytest.approx(0.5 + 0.1 + 2.25, abs=1e-6)
+    assert out["leave"] - out["enter"] == pytest.approx(7.0, abs=1e-6)
+    assert out["cross_s"] == pytest.approx(STRIPE)
+    rows = [{"others": 0, "crossing_offset": 0.0, "enter_gap": 0.1}, {"others": 2, "crossing_offset": -0.64,
+                                                                       "enter_gap": 0.5}]
+    summary = pedestrians.summarise(rows)
+    assert summary["with others"]["crossing_stripes"] == {"-1": 1} and summary["alone"]["crossing_stripes"] == {"0": 1}
+    assert summary["all"]["enter_gap"]["mean"] == pytest.approx(0.3)
