@@ -79,9 +79,12 @@ class Task:
 
 def grid_of(args) -> dict:
     """The grid the options describe (what study.json must match to resume)."""
-    return {"agents": list(args.agents), "scenes": list(args.scenes), "seeds": list(range(args.seeds)),
+    grid = {"agents": list(args.agents), "scenes": list(args.scenes), "seeds": list(range(args.seeds)),
             "steps": args.steps, "settings": dict(parse_settings(args.set)), "eval_steps": args.eval_steps,
             "checkpoint_every": args.checkpoint_every}
+    if args.snapshots:  # only when set, so the indexes of studies without it still match
+        grid["snapshots"] = True
+    return grid
 
 
 def check_grid(args) -> dict:
@@ -112,7 +115,8 @@ def check_grid(args) -> dict:
         except (ValueError, KeyError, TypeError) as e:
             raise StudyError(f"{index} is not a study index ({type(e).__name__}: {e}); choose another --out") from None
         if old != grid:
-            diff = ", ".join(f"{k}: folder {old.get(k)!r}, now {grid[k]!r}" for k in grid if old.get(k) != grid[k])
+            keys = list(grid) + [k for k in old if k not in grid]
+            diff = ", ".join(f"{k}: folder {old.get(k)!r}, now {grid.get(k)!r}" for k in keys if old.get(k) != grid.get(k))
             raise StudyError(f"{args.out} holds a study of a different grid ({diff}); rerun with the same options "
                              "to resume it, or choose another --out")
     return grid
@@ -123,6 +127,8 @@ def train_command(task: Task, grid: dict) -> list[str]:
     cmd = [sys.executable, "-m", "jaxocc.train", "--agent", task.agent, "--scenario", task.scene,
            "--seed", str(task.seed), "--steps", str(grid["steps"]), "--out", str(task.folder),
            "--checkpoint-every", str(grid["checkpoint_every"]), "--no-progress"]
+    if grid.get("snapshots"):
+        cmd.append("--snapshots")
     for key, value in grid["settings"].items():
         cmd += ["--set", f"{key}={value}"]
     if (task.folder / "checkpoint.msgpack").exists():
@@ -439,7 +445,8 @@ def run_study(args, grid: dict, pool, tasks: list[Task]) -> list[Task]:
     return tasks
 
 
-def main(argv=None):
+def make_parser() -> argparse.ArgumentParser:
+    """The study's command line."""
     parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--agents", nargs="+", default=list(agents.AGENTS))
     parser.add_argument("--scenes", nargs="+", default=list(SCENES))
@@ -449,6 +456,8 @@ def main(argv=None):
     parser.add_argument("--eval-steps", type=int, default=10_000, help="env steps of each run's evaluation")
     parser.add_argument("--checkpoint-every", type=int, default=50_000, help="env steps between checkpoints")
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
+    parser.add_argument("--snapshots", action="store_true",
+                        help="each run also writes its policies at every checkpoint (jaxocc.train --snapshots)")
     parser.add_argument("--ship", type=pathlib.Path, default=None, metavar="DIR",
                         help="copy each done run (not its checkpoint) to DIR/SCENE/AGENT/seedK")
     parser.add_argument("--overwrite", action="store_true",
@@ -458,6 +467,11 @@ def main(argv=None):
     parser.add_argument("--ray", default=None, metavar="ADDRESS", help="run on this Ray cluster ('auto': the local one)")
     parser.add_argument("--poll", type=float, default=1.0, help=argparse.SUPPRESS)
     parser.add_argument("--no-progress", action="store_true")
+    return parser
+
+
+def main(argv=None):
+    parser = make_parser()
     args = parser.parse_args(argv)
     try:
         check_writable(args.out)

@@ -125,7 +125,7 @@ def from_run(folder: pathlib.Path):
         saved = json.loads((folder / "run.json").read_text())["config"]
     except (OSError, ValueError, KeyError) as e:
         raise ValueError(f"{folder} is not a training run's folder (no readable run.json: {e})") from None
-    cfg = RunConfig(**dict(saved, settings=tuple(sorted(saved.get("settings", {}).items()))))
+    cfg = RunConfig.from_json(saved)
     run = Run(cfg)
     ts, _ = load_checkpoint(folder / "checkpoint.msgpack", run)
     state = jax.tree.map(lambda x: x[0], ts.agent)

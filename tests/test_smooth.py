@@ -14,8 +14,10 @@ from jaxocc.sim import collision, geometry, observation
 
 STEPS = 14
 ACTIONS = jnp.tile(jnp.array([9.0, 0.0]), (STEPS, 1))
-# Keys whose default scene has a pedestrian or the barrier close enough for non-zero gradients.
-KEYS = {"pedestrian_crossing": 3, "curved_road": 0}
+# Keys whose default scene has a pedestrian or the barrier close enough for non-zero gradients
+# (at the crossing key 7: d return / d ped_speed about -400, survival 0.84; the pedestrians' walk
+# of the crossing rule and variety left key 3's pedestrian out of the ego's way).
+KEYS = {"pedestrian_crossing": 7, "curved_road": 0}
 # m. On the curve the barrier is 1.35 m from the ego's side: at 0.1 m its collision probability
 # per sub-step (~1e-6) changes below float32's resolution of the survival, so FD would read 0.
 TEMPERATURES = {"pedestrian_crossing": 0.1, "curved_road": 0.3}

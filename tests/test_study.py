@@ -143,6 +143,20 @@ def test_bad_input_exits_2_before_anything_trains(tmp_path, capsys):
     assert done.returncode == 2 and "different grid" in done.stderr and "agents: folder ['dqn']" in done.stderr
 
 
+def test_snapshots_pass_to_every_run_and_are_part_of_the_grid(tmp_path, capsys):
+    base = ["--agents", "qr-dqn", "--scenes", "curved_road", "--seeds", "1"]
+    plain = study.grid_of(study.make_parser().parse_args(base + ["--out", str(tmp_path / "a")]))
+    assert "snapshots" not in plain  # a study index written before the option still matches
+    snap = study.grid_of(study.make_parser().parse_args(base + ["--snapshots", "--out", str(tmp_path / "a")]))
+    assert snap == dict(plain, snapshots=True)
+    task = study.Task("qr-dqn", "curved_road", 0, tmp_path / "a" / "curved_road" / "qr-dqn" / "seed0")
+    assert "--snapshots" in study.train_command(task, snap) and "--snapshots" not in study.train_command(task, plain)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "study.json").write_text(json.dumps({"grid": snap, "runs": []}))
+    err = refused(study.main, base + ["--out", str(tmp_path / "a"), "--no-progress"], capsys)
+    assert "different grid (snapshots: folder True, now None)" in err
+
+
 @pytest.mark.slow
 def test_an_unreachable_ray_cluster_exits_2(tmp_path):
     start = time.time()

@@ -13,7 +13,7 @@ import pytest
 from conftest import refused
 from jaxocc import training
 from jaxocc.agents import policies
-from jaxocc.training.checkpoints import load_checkpoint
+from jaxocc.training.checkpoints import load_checkpoint, save_checkpoint
 from jaxocc.training.cli import main
 from jaxocc.training.run import Run
 
@@ -98,13 +98,21 @@ def test_checkpoint_round_trip_and_refusals(tmp_path):
 
 @pytest.mark.slow
 def test_a_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path):
-    cfg = small("qr-dqn", steps=400, settings=SMALL + (("lr", 1e35),))
+    """A run whose loss turns non-finite stops with TrainingError and leaves its checkpoint as it was.
+    (The settings' ranges refuse a learning rate that diverges, so the divergence is made by hand:
+    a checkpoint whose weights are finite but 1e20 times too large overflows in the next update.)"""
+    cfg = small("qr-dqn", steps=400)
     out = tmp_path / "nan"
-    with pytest.raises(training.TrainingError, match=r"NaN or inf in the chunk ending at env step \d+"):
-        training.train(cfg, out, progress=False)
+    training.train(cfg, out, progress=False, stop_after_chunks=1)
     ts, chunks = load_checkpoint(out / "checkpoint.msgpack", Run(cfg))
-    assert chunks >= 1
-    assert all(np.all(np.isfinite(x)) for x in leaves(ts.agent.params))
+    blown = ts._replace(agent=ts.agent._replace(params=jax.tree.map(lambda x: x * 1e20, ts.agent.params)))
+    save_checkpoint(out / "checkpoint.msgpack", cfg, blown, chunks)
+    with pytest.raises(training.TrainingError, match=r"NaN or inf in the chunk ending at env step \d+"):
+        training.train(cfg, out, resume=True, progress=False)
+    kept, kept_chunks = load_checkpoint(out / "checkpoint.msgpack", Run(cfg))
+    assert kept_chunks == chunks == 1
+    assert_trees_equal(kept.agent.params, blown.agent.params)
+    assert all(np.all(np.isfinite(x)) for x in leaves(kept.agent.params))
 
 
 @pytest.mark.slow
@@ -160,3 +168,20 @@ def test_curriculum_raises_difficulty_every_period():
     default = Run(small("qr-dqn"))
     assert int(default.loop.params_at(jnp.int32(199_999)).difficulty) == 4
     assert int(default.loop.params_at(jnp.int32(200_000)).difficulty) == 5
+
+
+@pytest.mark.slow
+def test_snapshots_are_the_policies_at_each_checkpoint_and_do_not_change_the_training(tmp_path):
+    cfg = small("qr-dqn", steps=80)
+    plain = training.train(cfg, tmp_path / "plain", progress=False)
+    snapped = training.train(cfg, tmp_path / "snapped", progress=False, snapshots=True)
+    assert_trees_equal(plain, snapped)
+    names = sorted(p.name for p in (tmp_path / "snapped" / "snapshots").iterdir())
+    assert names == ["policy-seed0-40.msgpack", "policy-seed0-80.msgpack"]
+    assert not (tmp_path / "plain" / "snapshots").exists()
+    last = policies.load(tmp_path / "snapped" / "snapshots" / "policy-seed0-80.msgpack")
+    final = policies.load(tmp_path / "snapped" / "policy-seed0.msgpack")
+    obs = jax.random.uniform(jax.random.PRNGKey(1), (5,) + Run(cfg).obs_shape)
+    np.testing.assert_array_equal(np.asarray(last.act(obs)), np.asarray(final.act(obs)))
+    first = policies.load(tmp_path / "snapped" / "snapshots" / "policy-seed0-40.msgpack")
+    assert first.meta["env_steps"] == 40 and last.meta["env_steps"] == 80

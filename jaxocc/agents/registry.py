@@ -13,7 +13,7 @@ the cliff walk).
 from __future__ import annotations
 
 import numpy as np
-from gymnax.environments import spaces
+from jaxocc.sim.gymnax_base import spaces
 
 from jaxocc.agents.dqn import DQN, DQNConfig
 from jaxocc.agents.sac import SAC, SACConfig

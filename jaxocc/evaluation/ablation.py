@@ -31,7 +31,7 @@ from jaxocc.sim import observation
 PARAMETERS = {
     "occluder_gap": (("pedestrian_crossing",), (0.3, 4.0)),  # m, right road edge to the occluder
     "ped_speed": (("pedestrian_crossing",), (1.0, 2.5)),  # m/s, centre of the range (width 1)
-    "ped_spawn_time": (("pedestrian_crossing",), (0.0, 8.0)),  # s, centre of the range (width 8)
+    "ped_spawn_time": (("pedestrian_crossing",), (4.0, 8.0)),  # s, centre of the range (width 8; its start >= 0, as SUMO departs)
     "ped_spawn_depth": (("pedestrian_crossing",), (1.25, 3.0)),  # m behind the occluder, centre (width 2.5)
     "barrier_gap": (("curved_road",), (0.5, 6.0)),  # m, inner road edge to the barrier
     "curve_radius": (("curved_road",), (50.0, 120.0)),  # m, of the ego lane's centre line (the road and its SUMO lead-in, run-out within one turn)

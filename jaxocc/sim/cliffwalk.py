@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
-from gymnax.environments import spaces
+from jaxocc.sim.gymnax_base import spaces
 
 from jaxocc.checks import FINITE, POSITIVE_INT, PROBABILITY, check_fields
 from jaxocc.sim.environment import Environment

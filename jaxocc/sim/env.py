@@ -20,7 +20,7 @@ from typing import Dict, Tuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from gymnax.environments import spaces
+from jaxocc.sim.gymnax_base import spaces
 
 from jaxocc.sim import actors, collision, dynamics, observation, reward
 from jaxocc.sim.dynamics import DynamicsParams, EgoState

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from gymnax.environments import environment as gymnax_environment
+from jaxocc.sim.gymnax_base import environment as gymnax_environment
 
 
 class Environment(gymnax_environment.Environment):

@@ -11,12 +11,13 @@ are float32 as the env makes them (train with the loop's obs_quantum 0, its defa
 """
 from __future__ import annotations
 
-import gymnax
 import jax.numpy as jnp
 from flax import struct
-from gymnax.environments import spaces
 
+from jaxocc.sim.gymnax_base import spaces  # first: it puts gymnax's lazy stand-ins in place
 from jaxocc.sim.environment import Environment
+
+import gymnax  # noqa: E402  (the stand-in: its environments load at the first gymnax.make)
 
 PREFIX = "gymnax:"
 

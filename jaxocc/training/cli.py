@@ -24,6 +24,8 @@ def main(argv=None):
     parser.add_argument("--chunk", type=int, default=250, help="vector steps per compiled chunk")
     parser.add_argument("--checkpoint-every", type=int, default=50_000, help="env steps per seed")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field")
+    parser.add_argument("--snapshots", action="store_true",
+                        help="also write the policies at every checkpoint to OUT/snapshots (for learning curves)")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     try:
@@ -35,7 +37,7 @@ def main(argv=None):
             print(f"note: --steps {cfg.steps:,} trains {cfg.steps_trained:,} env steps per seed: a run trains whole "
                   f"chunks of {cfg.steps_per_chunk:,} env steps (--chunk {cfg.chunk} vector steps of all envs); "
                   "a smaller --chunk gives a finer count", file=sys.stderr)
-        train(cfg, out, resume=args.resume, progress=not args.no_progress,
+        train(cfg, out, resume=args.resume, progress=not args.no_progress, snapshots=args.snapshots,
               command=" ".join(["python -m jaxocc.train"] + (sys.argv[1:] if argv is None else list(argv))))
     except (ValueError, FileExistsError, TrainingError) as e:
         parser.exit(2, f"error: {e}\n")

@@ -65,6 +65,16 @@ class RunConfig:
     def to_json(self) -> dict:
         return dict(dataclasses.asdict(self), settings=dict(self.settings))
 
+    @classmethod
+    def from_json(cls, saved: dict) -> "RunConfig":
+        """The validated config of `to_json`'s dict (a run.json's "config"); ValueError where it is not one."""
+        if not isinstance(saved, dict):
+            raise ValueError(f"a run config is a dict, got {type(saved).__name__}")
+        unknown = set(saved) - {f.name for f in dataclasses.fields(cls)}
+        if unknown or "agent" not in saved:
+            raise ValueError(f"not a run config: unknown fields {sorted(unknown)}" if unknown else "not a run config: no agent")
+        return cls(**dict(saved, settings=tuple(sorted(dict(saved.get("settings", {})).items())))).validate()
+
 
 def check_settings(agent: str, settings: dict, scenario: str = "pedestrian_crossing") -> None:
     """Raise ValueError, naming the setting, its value and its range, unless `settings` (overrides

@@ -12,7 +12,9 @@ The Python loop between compiled chunks only logs and checkpoints. OUT receives:
   mean speed, difficulty, mean loss, env-steps/s);
 - checkpoint.msgpack: everything to continue (config, params, optimiser states, replay buffer,
   RNG keys, step count), every --checkpoint-every env steps, written atomically;
-- policy-seed{i}.msgpack: the final deterministic policies (`jaxocc.agents.policies.load`).
+- policy-seed{i}.msgpack: the final deterministic policies (`jaxocc.agents.policies.load`);
+- with `--snapshots`, snapshots/policy-seed{i}-{env_steps}.msgpack: the deterministic policies at
+  every checkpoint (for learning curves of the greedy policy, `benchmarks.update_ratio`).
 """
 from __future__ import annotations
 
@@ -154,19 +156,29 @@ class _Progress:
 
 # ------------------------------------------------------------------------- the run
 def train(cfg: RunConfig, out, resume: bool = False, progress: bool = True, command: str = "",
-          stop_after_chunks: int | None = None):
+          stop_after_chunks: int | None = None, snapshots: bool = False):
     """Run (or resume) training into directory `out`; returns the final train state.
 
-    stop_after_chunks stops early after that many chunks of this call, as a kill would (for tests).
+    snapshots also exports the policies at every checkpoint into OUT/snapshots (they do not change
+    the training). stop_after_chunks stops early after that many chunks of this call, as a kill would (for tests).
     Holds OUT's lock (`jaxocc.files.FolderLock`) throughout: a second writer to OUT is refused.
     """
     out = check_writable(out)
     with FolderLock(out, command or f"jaxocc.training.run.train({cfg.agent}, {cfg.scenario})"):
-        return _train(cfg, out, resume, progress, command, stop_after_chunks)
+        return _train(cfg, out, resume, progress, command, stop_after_chunks, snapshots)
+
+
+def export_policies(run: Run, ts, out: pathlib.Path, name: str, env_steps: int, command: str) -> None:
+    """Write each seed's deterministic policy to OUT/NAME.format(i=seed index)."""
+    cfg = run.cfg
+    for i in range(cfg.seeds):
+        params = jax.tree.map(lambda x: x[i], run.agent.policy_params(ts.agent))
+        policies.export(out / name.format(i=i), cfg.agent, run.agent, params, cfg.scenario, run.obs_shape,
+                        meta={"env_steps": env_steps, "seed": cfg.seed, "seed_index": i, "command": command})
 
 
 def _train(cfg: RunConfig, out: pathlib.Path, resume: bool, progress: bool, command: str,
-           stop_after_chunks: int | None):
+           stop_after_chunks: int | None, snapshots: bool):
     """`train`'s body, run while it holds OUT's lock."""
     run = Run(cfg)
     ckpt = out / "checkpoint.msgpack"
@@ -204,13 +216,13 @@ def _train(cfg: RunConfig, out: pathlib.Path, resume: bool, progress: bool, comm
             bar.update(done * run.steps_per_chunk, records)
             if done % run.checkpoint_chunks == 0 or done == run.n_chunks:
                 save_checkpoint(ckpt, cfg, ts, done)
+                if snapshots:
+                    (out / "snapshots").mkdir(exist_ok=True)
+                    export_policies(run, ts, out, f"snapshots/policy-seed{{i}}-{done * run.steps_per_chunk}.msgpack",
+                                    done * run.steps_per_chunk, command)
             if stop_after_chunks is not None and calls >= stop_after_chunks:
                 return ts
     finally:
         bar.close()
-    for i in range(cfg.seeds):
-        params = jax.tree.map(lambda x: x[i], run.agent.policy_params(ts.agent))
-        policies.export(out / f"policy-seed{i}.msgpack", cfg.agent, run.agent, params, cfg.scenario,
-                        run.obs_shape, meta={"env_steps": done * run.steps_per_chunk, "seed": cfg.seed,
-                                             "seed_index": i, "command": command})
+    export_policies(run, ts, out, "policy-seed{i}.msgpack", done * run.steps_per_chunk, command)
     return ts

@@ -1,0 +1,79 @@
+"""benchmarks.update_ratio: greedy curves of snapshot runs, resumable, with its bad input refused."""
+import json
+import shutil
+
+import pytest
+
+from conftest import refused
+from benchmarks import update_ratio
+from jaxocc import training
+from jaxocc.training.cli import main as train_main
+
+SMALL = ["--set", "buffer_size=400", "--set", "features=32", "--set", "learning_starts=40",
+         "--set", "n_quantiles=4", "--set", "num_envs=4"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Two tiny QR-DQN runs on the curve at 1 and 2 updates per vector step of 4 envs, with snapshots."""
+    root = tmp_path_factory.mktemp("ratio")
+    for u in (1, 2):
+        train_main(["--agent", "qr-dqn", "--scenario", "curved_road", "--steps", "80", "--chunk", "10",
+                    "--checkpoint-every", "40", "--snapshots", "--no-progress", "--out", str(root / f"u{u}"),
+                    "--set", f"updates_per_step={u}", *SMALL])
+    return root
+
+
+@pytest.mark.slow
+def test_curves_hold_one_point_per_snapshot_with_its_ratio_and_compute_and_resume(runs, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert update_ratio.main([str(runs), "--eval-steps", "80", "--out", str(out)]) == 0
+    points = json.loads((out / "curves.json").read_text())["points"]
+    # the final policy is the snapshot at 80 env steps: one point
+    assert sorted((p["ratio"], p["env_steps"]) for p in points) == [(0.25, 40), (0.25, 80), (0.5, 40), (0.5, 80)]
+    # a run without snapshots gives its final policy's point
+    plain = tmp_path / "plain"
+    shutil.copytree(runs / "u1", plain, ignore=shutil.ignore_patterns("snapshots", "checkpoint.msgpack"))
+    assert update_ratio.points_of(plain) == [(0, 80, plain / "policy-seed0.msgpack")]
+    for p in points:  # learning starts at env step 40: no update before it, then u per vector step of 4 envs
+        assert p["updates"] == (p["env_steps"] - 40) // 4 * p["updates_per_step"]
+        assert 0 <= p["collision_pct"] <= 100 and p["train_seconds"] > 0 and p["scene"] == "curved_road"
+    assert (out / "update_ratio.png").stat().st_size > 10_000
+    capsys.readouterr()
+    assert update_ratio.main([str(runs), "--eval-steps", "80", "--out", str(out)]) == 0  # nothing evaluated again
+    assert "collisions" not in capsys.readouterr().out
+    assert json.loads((out / "curves.json").read_text())["points"] == points
+
+
+def test_update_counts_start_at_learning_starts():
+    facts = {"learning_starts": 2000, "num_envs": 16, "updates_per_step": 4}
+    assert update_ratio.updates_at(facts, 1000) == 0
+    assert update_ratio.updates_at(facts, 500_000) == (500_000 - 2000) // 16 * 4
+
+
+def test_bad_input_is_refused(tmp_path, capsys):
+    assert "is not a folder" in refused(update_ratio.main, [str(tmp_path / "nowhere")], capsys)
+    (tmp_path / "empty").mkdir()
+    assert "no trained run" in refused(update_ratio.main, [str(tmp_path / "empty")], capsys)
+    runs = tmp_path / "run"  # a run's record with no snapshot yet: enough for the checks made up front
+    (runs / "snapshots").mkdir(parents=True)
+    (runs / "snapshots" / "policy-seed0-40.msgpack").write_bytes(b"")  # found, not read before the checks
+    (runs / "run.json").write_text(json.dumps({"config": training.RunConfig(agent="qr-dqn", scenario="curved_road").to_json()}))
+    assert "shorter than one episode" in refused(update_ratio.main, [str(runs), "--eval-steps", "10",
+                                                                    "--out", str(tmp_path / "o")], capsys)
+    bad = tmp_path / "bad"
+    (bad / "snapshots").mkdir(parents=True)
+    (bad / "snapshots" / "policy-seed0-40.msgpack").write_bytes(b"")
+    (bad / "run.json").write_text(json.dumps({"config": {"agent": "nobody"}}))
+    assert "not a training run's record" in refused(update_ratio.main, [str(bad)], capsys)
+    (tmp_path / "o2").mkdir()
+    (tmp_path / "o2" / "curves.json").write_text("[1, 2]")
+    assert "not an update_ratio results file" in refused(update_ratio.main, [str(runs), "--eval-steps", "80",
+                                                                              "--out", str(tmp_path / "o2")], capsys)
+
+
+def test_run_config_round_trips_through_json():
+    cfg = training.RunConfig(agent="qr-sac", scenario="curved_road", settings=(("updates_per_step", 4),)).validate()
+    assert training.RunConfig.from_json(json.loads(json.dumps(cfg.to_json()))) == cfg
+    with pytest.raises(ValueError, match="unknown fields"):
+        training.RunConfig.from_json({"agent": "sac", "colour": 3})
