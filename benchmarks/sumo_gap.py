@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import sys
 from collections import defaultdict
 
 import numpy as np
@@ -65,6 +66,18 @@ def compare(sumo: dict, jax: dict) -> dict | None:
             "offsets_compared": offsets,
             **{f"{side}_{k}": [round(x, 2) for x in rec[k]] for side, rec in (("sumo", sumo), ("jax", jax))
                for k in ("speeds", "offsets") if k in rec}}
+
+
+def unique_records(records: list) -> tuple[list, int]:
+    """(the records with each episode once, the number of repeats left out): a file of two runs
+    joined (or written before the output folder's lock) can hold an episode twice; the first is kept."""
+    seen, out = set(), []
+    for r in records:
+        key = record_key(r)
+        if key not in seen:
+            seen.add(key)
+            out.append(r)
+    return out, len(records) - len(out)
 
 
 def groups(records: list, names=None, scenes=None) -> dict:
@@ -133,7 +146,11 @@ def main(argv=None):
         if bad:
             raise ValueError(f"unknown scene {bad[0]!r}; valid scenes: {', '.join(SCENES)}")
         check_writable(out.parent)
-        found = groups(read_records(args.records), args.names, args.scenes)
+        records, repeats = unique_records(read_records(args.records))
+        if repeats:
+            print(f"note: {args.records} holds {repeats} record(s) of an episode already in it (the same policy, "
+                  "scene, seed and episode): each episode is counted once", file=sys.stderr)
+        found = groups(records, args.names, args.scenes)
         if not found:
             raise ValueError(f"no episodes in {args.records} match --names {args.names} --scenes {args.scenes}")
     except ValueError as e:  # RecordsError among them

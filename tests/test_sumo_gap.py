@@ -100,3 +100,16 @@ def test_bad_input_exits_2(args, message, tmp_path, one_record):
     done = subprocess.run([sys.executable, "-m", "benchmarks.sumo_gap", *args, "--out", str(tmp_path / "g.json")],
                           capture_output=True, text=True)
     assert done.returncode == 2 and message in done.stderr
+
+
+def test_a_repeated_record_is_counted_once_with_a_note(tmp_path, one_record, capsys):
+    """Two runs' files joined hold each episode twice: each is counted once, and the note says so."""
+    line = open(one_record).read()
+    other = json.loads(line) | {"episode": 1}
+    joined = tmp_path / "joined.jsonl"
+    joined.write_text(line + line + json.dumps(other) + "\n" + line)
+    records, repeats = sumo_gap.unique_records([json.loads(x) for x in joined.read_text().splitlines()])
+    assert repeats == 2 and [r["episode"] for r in records] == [0, 1]
+    [row] = sumo_gap.main(["--records", str(joined), "--out", str(tmp_path / "g.json")])
+    assert row["episodes"] == 2
+    assert "holds 2 record(s) of an episode already in it" in capsys.readouterr().err
