@@ -66,8 +66,8 @@ def run_facts(run: pathlib.Path) -> dict:
         raise RatioError(f"{run / 'run.json'} is not a training run's record ({type(e).__name__}: {e})") from None
     loop = cfg.loop_config()
     seconds, elapsed = {}, 0.0
-    for row in metrics_rows:  # one line per chunk and seed; the chunk's speed is the same for every seed
-        if row.get("seed", cfg.seed) == cfg.seed and row.get("env_steps_per_s"):
+    for row in metrics_rows:  # one line per chunk and seed index; a chunk's speed is the same for every seed
+        if row.get("seed", 0) == 0 and row.get("env_steps_per_s"):
             elapsed += cfg.steps_per_chunk / row["env_steps_per_s"]
             seconds[row["env_steps"]] = elapsed
     return {"agent": cfg.agent, "scene": cfg.scenario, "seed": cfg.seed, "num_envs": loop.num_envs,
@@ -164,8 +164,9 @@ def figure(curves: dict, path: pathlib.Path) -> None:
             axes[row, 2].scatter([p["updates"] for p in last], [p["collision_pct"] for p in last], color=colour)
         for col, label in enumerate(("greedy collision %", "greedy r_bar")):
             axes[row, col].set(xlabel="env steps", ylabel=label, title=f"{agent}, {scene}")
+        finals = [p["collision_pct"] for p in mine if p["env_steps"] == max(q["env_steps"] for q in mine if q["ratio"] == p["ratio"])]
         axes[row, 2].set(xlabel="updates made (final snapshot)", ylabel="greedy collision %", xscale="log",
-                         title="final collision rate against compute")
+                         ylim=(-2, max(10.0, 1.1 * max(finals))), title="final collision rate against compute")
         axes[row, 0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

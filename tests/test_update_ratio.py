@@ -15,10 +15,10 @@ SMALL = ["--set", "buffer_size=400", "--set", "features=32", "--set", "learning_
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """Two tiny QR-DQN runs on the curve at 1 and 2 updates per vector step of 4 envs, with snapshots."""
+    """Two tiny QR-DQN runs on the curve at 1 and 2 updates per vector step of 4 envs (seeds 1 and 3), with snapshots."""
     root = tmp_path_factory.mktemp("ratio")
-    for u in (1, 2):
-        train_main(["--agent", "qr-dqn", "--scenario", "curved_road", "--steps", "80", "--chunk", "10",
+    for u in (1, 2):  # the second with seed 3: its metrics name seed index 0
+        train_main(["--agent", "qr-dqn", "--scenario", "curved_road", "--steps", "80", "--chunk", "10", "--seed", str(2 * u - 1),
                     "--checkpoint-every", "40", "--snapshots", "--no-progress", "--out", str(root / f"u{u}"),
                     "--set", f"updates_per_step={u}", *SMALL])
     return root
@@ -38,6 +38,7 @@ def test_curves_hold_one_point_per_snapshot_with_its_ratio_and_compute_and_resum
     for p in points:  # learning starts at env step 40: no update before it, then u per vector step of 4 envs
         assert p["updates"] == (p["env_steps"] - 40) // 4 * p["updates_per_step"]
         assert 0 <= p["collision_pct"] <= 100 and p["train_seconds"] > 0 and p["scene"] == "curved_road"
+        assert p["seed"] == (1 if p["updates_per_step"] == 1 else 3)
     assert (out / "update_ratio.png").stat().st_size > 10_000
     capsys.readouterr()
     assert update_ratio.main([str(runs), "--eval-steps", "80", "--out", str(out)]) == 0  # nothing evaluated again
