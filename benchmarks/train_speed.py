@@ -1,7 +1,7 @@
 """Training speed of each agent family on both scenes at the default config.
 
     python -m benchmarks.train_speed [--families dqn sac] [--chunks 3] [--out DIR] [--compare-seeds N]
-        [--updates-per-step 1 [2 4 ...]] [--baseline REV [--rounds 2]]
+        [--updates-per-step 1 [2 4 ...]] [--baseline REV [--rounds 2]] [--variant KEY=VALUE ...]
 
 For each family (its representative agent: qr-dqn, qr-sac; the other agents of a family differ
 only in the value and target, which cost the same) and scene: builds the default run of
@@ -21,6 +21,10 @@ archive`) beside the working tree's, in one run: for each family and scene, `--r
 alternating child processes of each (this benchmark's own code, on the processes' core; pin the
 run with `taskset -c 1 python -m benchmarks.train_speed ...`), the best of each kept; prints the
 ratio old / new of the seconds per update, writes both under "baseline" in the JSON.
+
+`--variant KEY=VALUE` (repeatable) also times the default run with those settings (as
+`jaxocc.train --set`, e.g. `--variant critic_encoder=shared --families sac`) after the default
+one, in the same process, and prints the ratio of the update's time, default / variant.
 
 `--compare-seeds N` also measures the two ways to train N seeds on this machine side by side: one
 program with the N seeds vmapped (`jaxocc.train --seeds N`, all cores), and N separate
@@ -44,6 +48,7 @@ import jax
 
 import jaxocc
 from jaxocc.training import RunConfig
+from jaxocc.training.config import parse_settings
 from jaxocc.training import buffer as replay
 from jaxocc.training.run import Run
 
@@ -54,10 +59,11 @@ UPDATE_TIMES = 50  # updates per timing of the agent's update alone
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def measure(agent: str, scenario: str, chunks: int, seeds: int = 1, updates_per_step: int = 1) -> dict:
+def measure(agent: str, scenario: str, chunks: int, seeds: int = 1, updates_per_step: int = 1,
+            variant: tuple = ()) -> dict:
     """Env-steps/s (summed over `seeds` vmapped seeds) of the default run (with
-    `updates_per_step`) after its compile."""
-    settings = () if updates_per_step == 1 else (("updates_per_step", updates_per_step),)
+    `updates_per_step`, and the (key, value) settings of `variant`) after its compile."""
+    settings = (() if updates_per_step == 1 else (("updates_per_step", updates_per_step),)) + tuple(variant)
     run = Run(RunConfig(agent=agent, scenario=scenario, steps=PAPER_STEPS, seeds=seeds, settings=settings).validate())
     start = time.perf_counter()
     ts = run.init()
@@ -74,6 +80,7 @@ def measure(agent: str, scenario: str, chunks: int, seeds: int = 1, updates_per_
     update_s, update_cpu_s = time_update(run, ts) if seeds == 1 else (float("nan"), float("nan"))
     return {
         "agent": agent, "scenario": scenario, "seeds": seeds, "num_envs": run.loop.cfg.num_envs,
+        "variant": dict(variant),
         "batch_size": run.loop.cfg.batch_size, "updates_per_step": run.loop.cfg.updates_per_step,
         "env_steps_per_s": env_steps / seconds, "updates_per_s": updates / seconds,
         "ms_per_update": 1e3 * seconds / updates, "ms_per_update_cpu": 1e3 * cpu_seconds / updates,
@@ -185,6 +192,8 @@ def main(argv=None):
     parser.add_argument("--baseline", metavar="REV",
                         help="also time the code at git revision REV against the working tree's, in child processes")
     parser.add_argument("--rounds", type=int, default=2, help="alternating child runs of each with --baseline")
+    parser.add_argument("--variant", action="append", metavar="KEY=VALUE",
+                        help="also time the default run with these settings (jaxocc.train's --set), side by side")
     args = parser.parse_args(argv)
     if args.rounds <= 0:
         parser.error("--rounds must be > 0")
@@ -196,6 +205,14 @@ def main(argv=None):
         parser.error("--updates-per-step must be > 0")
     if args.baseline and args.updates_per_step != [1]:
         parser.error("--baseline times the default update ratio: leave out --updates-per-step")
+    try:
+        variant = parse_settings(args.variant)
+        for fam in args.families:
+            RunConfig(agent=AGENT_OF_FAMILY[fam], settings=variant).validate()
+    except ValueError as e:
+        parser.error(str(e))
+    if variant and args.baseline:
+        parser.error("--variant and --baseline: time one comparison at a time")
     results = []
     baseline = (against_baseline(args.families, args.scenes, args.chunks, args.baseline, args.rounds)
                 if args.baseline else [])
@@ -212,6 +229,17 @@ def main(argv=None):
                 results.append(r)
                 print(f"{r['agent']:8s} {scene:20s} {k:13d} {r['env_steps_per_s']:12,.0f} {r['updates_per_s']:10,.0f} "
                       f"{r['update_ms']:10.1f} {r['projected_500k_minutes']:15.1f}", flush=True)
+    variants = []
+    if variant:
+        shown = " ".join(f"{k}={v}" for k, v in variant)
+        print(f"\nwith {shown}: {'agent':8s} {'scene':20s} {'update ms':>10s} {'default ms':>10s} {'default / it':>12s}")
+        for fam in args.families:
+            for scene in args.scenes:
+                default = next(r for r in results if r["agent"] == AGENT_OF_FAMILY[fam] and r["scenario"] == scene)
+                r = measure(AGENT_OF_FAMILY[fam], scene, args.chunks, variant=variant)
+                variants.append(r)
+                print(f"{'':6s} {r['agent']:8s} {scene:20s} {r['update_ms']:10.1f} {default['update_ms']:10.1f} "
+                      f"{default['update_ms'] / r['update_ms']:12.2f}", flush=True)
     seeds = []
     if args.compare_seeds:
         n = args.compare_seeds
@@ -228,7 +256,7 @@ def main(argv=None):
     path.write_text(json.dumps({"machine": platform.processor() or platform.machine(),
                                 "jaxocc": str(pathlib.Path(jaxocc.__file__).parent),
                                 "devices": [str(d) for d in jax.devices()], "results": results,
-                                "seeds_comparison": seeds, "baseline": baseline}, indent=2))
+                                "seeds_comparison": seeds, "baseline": baseline, "variants": variants}, indent=2))
     print(f"wrote {path}")
     return results
 

@@ -145,11 +145,12 @@ def figure(curves: dict, path: pathlib.Path) -> None:
 
     points = curves["points"]
     cells = sorted({(p["scene"], p["agent"]) for p in points})
+    ratios = sorted({p["ratio"] for p in points})  # one colour per ratio in every panel
     fig, axes = plt.subplots(len(cells), 3, figsize=(13, 3.2 * len(cells)), squeeze=False)
     for row, (scene, agent) in enumerate(cells):
         mine = [p for p in points if (p["scene"], p["agent"]) == (scene, agent)]
-        for k, ratio in enumerate(sorted({p["ratio"] for p in mine})):
-            colour = f"C{k}"
+        for ratio in sorted({p["ratio"] for p in mine}):
+            colour = f"C{ratios.index(ratio)}"
             at = [p for p in mine if p["ratio"] == ratio]
             steps = sorted({p["env_steps"] for p in at})
             for col, key in enumerate(("collision_pct", "r_bar")):

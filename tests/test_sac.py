@@ -8,7 +8,7 @@ from gymnax.environments import spaces
 
 from jaxocc import agents
 from jaxocc.agents import losses, sac
-from jaxocc.agents.networks import TwinQuantileCritic
+from jaxocc.agents.networks import Encoder, TwinQuantileCritic
 from jaxocc.sim.environment import Environment
 from jaxocc.training.loop import Loop, LoopConfig
 
@@ -121,6 +121,34 @@ def test_twin_critics_are_independent_and_lower_critic_picks_per_sample():
     z = jnp.array([[[0.0, 10.0], [-5.0, 1.0]], [[1.0, 2.0], [-1.0, 0.0]]])  # (2 critics, 2 samples, 2)
     np.testing.assert_array_equal(losses.lower_critic(z, "mean"), [[1.0, 2.0], [-5.0, 1.0]])
     np.testing.assert_array_equal(losses.lower_critic(z, "q1"), [[0.0, 10.0], [-5.0, 1.0]])
+
+
+def test_a_shared_critic_encoder_feeds_two_independent_heads_and_trains():
+    obs, act = jnp.ones((3, 5)), jnp.zeros((3, 2))
+    net = TwinQuantileCritic(n_quantiles=4, features=8, shared_encoder=True)
+    p = net.init(jax.random.PRNGKey(0), obs, act)
+    assert set(p["params"]) == {"Encoder_0", "VmapQuantileHead_0"}  # one encoder, the heads stacked
+    one = Encoder(8).init(jax.random.PRNGKey(0), obs)["params"]  # the encoder is one, not stacked
+    assert jax.tree.map(jnp.shape, p["params"]["Encoder_0"]) == jax.tree.map(jnp.shape, one)
+    z = net.apply(p, obs, act)
+    assert z.shape == (2, 3, 4) and not np.allclose(z[0], z[1])
+    separate = TwinQuantileCritic(n_quantiles=4, features=8).init(jax.random.PRNGKey(0), obs, act)
+    count = lambda tree: sum(x.size for x in jax.tree.leaves(tree))  # noqa: E731
+    assert count(p) < count(separate)
+    # through the agent: the setting builds it, an update changes the shared encoder and both heads
+    env, params = Reach(), ReachParams()
+    agent = agents.make("qr-sac", env, params, n_quantiles=4, features=8, critic_encoder="shared")
+    o = jnp.array([[0.5], [-0.2]])
+    state = agent.init(jax.random.PRNGKey(0), o)
+    batch = {"obs": o, "next_obs": o * 0.5, "action": jnp.array([[0.7], [-0.3]]),
+             "reward": jnp.array([1.0, -1.0]), "terminated": jnp.array([False, True])}
+    new, loss = agent.update(state, batch, jax.random.PRNGKey(1))
+    assert np.isfinite(float(loss))
+    for part in ("Encoder_0", "VmapQuantileHead_0"):
+        before, after = jax.tree.leaves(state.critic["params"][part]), jax.tree.leaves(new.critic["params"][part])
+        assert any(not np.allclose(a, b) for a, b in zip(before, after)), part
+    with pytest.raises(ValueError, match="unknown critic_encoder 'both'; valid: separate, shared"):
+        agents.make("qr-sac", env, params, critic_encoder="both")
 
 
 def test_tau_target_has_no_entropy_term_and_uses_the_stored_action():

@@ -163,6 +163,18 @@ class GaussianActor(nn.Module):
         return mean, log_std
 
 
+class QuantileHead(nn.Module):
+    """Quantiles (..., n_quantiles), ascending, of the return of (features, action); action in [-1, 1]^A."""
+
+    n_quantiles: int
+    features: int = 256
+
+    @nn.compact
+    def __call__(self, x, action):
+        x = nn.relu(nn.Dense(self.features)(jnp.concatenate([x, action], axis=-1)))
+        return sort_quantiles(nn.Dense(self.n_quantiles)(x))
+
+
 class QuantileCritic(nn.Module):
     """Quantiles (..., n_quantiles), ascending, of the return of (obs, action); action in [-1, 1]^A."""
 
@@ -177,13 +189,21 @@ class QuantileCritic(nn.Module):
 
 
 class TwinQuantileCritic(nn.Module):
-    """Two independent QuantileCritics: quantiles (2, ..., n_quantiles)."""
+    """Two quantile critics: quantiles (2, ..., n_quantiles).
+
+    shared_encoder=False: two independent QuantileCritics (the default). True: one Encoder of the
+    observation feeding two independent QuantileHeads (trained by both heads' losses), as image-based
+    SAC agents share a critic encoder: the encoder runs once per critic call instead of twice."""
 
     n_quantiles: int
     features: int = 256
+    shared_encoder: bool = False
 
     @nn.compact
     def __call__(self, obs, action):
-        twins = nn.vmap(QuantileCritic, variable_axes={"params": 0}, split_rngs={"params": True},
-                        in_axes=None, out_axes=0, axis_size=2)
-        return twins(self.n_quantiles, self.features)(obs, action)
+        def twins(module):
+            return nn.vmap(module, variable_axes={"params": 0}, split_rngs={"params": True},
+                           in_axes=None, out_axes=0, axis_size=2)(self.n_quantiles, self.features)
+        if self.shared_encoder:
+            return twins(QuantileHead)(Encoder(self.features)(obs), action)
+        return twins(QuantileCritic)(obs, action)

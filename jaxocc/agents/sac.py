@@ -51,12 +51,17 @@ class SACConfig:
     warmup_steps: int = struct.field(pytree_node=False, default=5_000)  # env steps of uniform actions
     features: int = struct.field(pytree_node=False, default=256)
     max_grad_norm: float = struct.field(pytree_node=False, default=10.0)
+    # "separate": each twin critic has its own encoder; "shared": one encoder for both twins'
+    # heads (networks.TwinQuantileCritic; fewer encoder passes per update, docs/speed.md)
+    critic_encoder: str = struct.field(pytree_node=False, default="separate")
 
     def validate(self) -> "SACConfig":
         losses.check_settings(self.value, self.target, self.n_quantiles, self.gamma)
         for name in ("features", "init_alpha", "lr"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.critic_encoder not in ("separate", "shared"):
+            raise ValueError(f"unknown critic_encoder {self.critic_encoder!r}; valid: separate, shared")
         if self.pi_action not in ("sampled", "mean"):
             raise ValueError(f"unknown pi_action {self.pi_action!r}; valid: sampled, mean")
         if self.pi_action == "mean" and self.target != "pi":
@@ -101,7 +106,7 @@ class SAC:
         self.action_dim = int(self.low.shape[0])
         self.target_entropy = cfg.target_entropy_per_dim * self.action_dim
         self.actor = GaussianActor(self.action_dim, cfg.features)
-        self.critic = TwinQuantileCritic(cfg.n_quantiles, cfg.features)
+        self.critic = TwinQuantileCritic(cfg.n_quantiles, cfg.features, shared_encoder=cfg.critic_encoder == "shared")
         clip = optax.clip_by_global_norm(cfg.max_grad_norm)
         self.opt = optax.chain(clip, optax.adam(cfg.lr))
 
