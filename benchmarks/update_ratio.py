@@ -25,6 +25,7 @@ import sys
 
 import numpy as np
 
+from benchmarks.budget import read_metrics
 from jaxocc.agents import policies
 from jaxocc.evaluation.evaluate import DEFAULT_ENVS, evaluate
 from jaxocc.evaluation.table import file_digest
@@ -48,7 +49,7 @@ def find_runs(folders) -> list[pathlib.Path]:
         if not folder.is_dir():
             raise RatioError(f"{folder} is not a folder: pass training run folders (jaxocc.train --snapshots --out DIR) "
                              "or a study folder above them")
-        found = sorted(p.parent for p in folder.rglob("run.json") if points_of(p.parent))
+        found = sorted(p.parent for p in folder.rglob("run.json") if has_policies(p.parent))
         if not found:
             raise RatioError(f"{folder} holds no trained run (a run.json beside snapshots/ or policy-seed*.msgpack): "
                              "train with jaxocc.train --snapshots")
@@ -56,12 +57,18 @@ def find_runs(folders) -> list[pathlib.Path]:
     return sorted(set(runs))
 
 
+def has_policies(run: pathlib.Path) -> bool:
+    """Whether run folder `run` holds a final policy or a snapshot (by name; `points_of` reads them)."""
+    snapshots = (run / "snapshots").iterdir() if (run / "snapshots").is_dir() else ()
+    return any(FINAL.fullmatch(p.name) for p in run.glob("policy-seed*.msgpack")) or \
+        any(SNAPSHOT.fullmatch(p.name) for p in snapshots)
+
+
 def run_facts(run: pathlib.Path) -> dict:
     """Agent, scene, seed, ratio and per-checkpoint compute of a run folder."""
     try:
         cfg = RunConfig.from_json(json.loads((run / "run.json").read_text())["config"])
-        metrics_rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()] \
-            if (run / "metrics.jsonl").is_file() else []
+        metrics_rows = read_metrics(run) if (run / "metrics.jsonl").is_file() else []
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise RatioError(f"{run / 'run.json'} is not a training run's record ({type(e).__name__}: {e})") from None
     loop = cfg.loop_config()
@@ -101,8 +108,9 @@ def points_of(run: pathlib.Path) -> list[tuple[int, int, pathlib.Path]]:
     return sorted((i, steps, p) for (i, steps), p in found.items())
 
 
-def evaluate_runs(runs, out: pathlib.Path, eval_steps: int, seed: int, command: str) -> dict:
-    """Evaluate every snapshot of `runs` not yet in OUT/curves.json; returns the curves."""
+def evaluate_runs(runs: dict, out: pathlib.Path, eval_steps: int, seed: int, command: str) -> dict:
+    """Evaluate every snapshot of `runs` ({run folder: its `run_facts`}) not yet in OUT/curves.json;
+    returns the curves."""
     path = out / "curves.json"
     old = {}
     if path.exists():
@@ -113,8 +121,7 @@ def evaluate_runs(runs, out: pathlib.Path, eval_steps: int, seed: int, command: 
             raise RatioError(f"{path} is not an update_ratio results file ({type(e).__name__}: {e}); "
                              "choose another --out") from None
     points = []
-    for run in runs:
-        facts = run_facts(run)
+    for run, facts in runs.items():
         limit = SCENES[facts["scene"]].time_limit
         for index, env_steps, policy in points_of(run):
             digest = file_digest(policy)
@@ -149,6 +156,7 @@ def figure(curves: dict, path: pathlib.Path) -> None:
     fig, axes = plt.subplots(len(cells), 3, figsize=(13, 3.2 * len(cells)), squeeze=False)
     for row, (scene, agent) in enumerate(cells):
         mine = [p for p in points if (p["scene"], p["agent"]) == (scene, agent)]
+        finals = []  # the final snapshots' collision %, of every ratio
         for ratio in sorted({p["ratio"] for p in mine}):
             colour = f"C{ratios.index(ratio)}"
             at = [p for p in mine if p["ratio"] == ratio]
@@ -160,12 +168,11 @@ def figure(curves: dict, path: pathlib.Path) -> None:
                     ax.plot([p["env_steps"] for p in xs], [p[key] for p in xs], color=colour, alpha=0.25, lw=0.8)
                 ax.plot(steps, [np.mean([p[key] for p in at if p["env_steps"] == x]) for x in steps], color=colour,
                         marker="o", ms=3, label=f"1/{1 / ratio:g} update per env step")
-            final = max(steps)
-            last = [p for p in at if p["env_steps"] == final]
+            last = [p for p in at if p["env_steps"] == max(steps)]
             axes[row, 2].scatter([p["updates"] for p in last], [p["collision_pct"] for p in last], color=colour)
+            finals += [p["collision_pct"] for p in last]
         for col, label in enumerate(("greedy collision %", "greedy r_bar")):
             axes[row, col].set(xlabel="env steps", ylabel=label, title=f"{agent}, {scene}")
-        finals = [p["collision_pct"] for p in mine if p["env_steps"] == max(q["env_steps"] for q in mine if q["ratio"] == p["ratio"])]
         axes[row, 2].set(xlabel="updates made (final snapshot)", ylabel="greedy collision %", xscale="log",
                          ylim=(-2, max(10.0, 1.1 * max(finals))), title="final collision rate against compute")
         axes[row, 0].legend(fontsize=7)
@@ -185,9 +192,8 @@ def main(argv=None) -> int:
     try:
         if args.eval_steps <= 0:
             raise RatioError(f"--eval-steps must be > 0, got {args.eval_steps}")
-        runs = find_runs(args.runs)
-        for run in runs:  # every run's record and scene checked before any evaluation
-            facts = run_facts(run)
+        runs = {run: run_facts(run) for run in find_runs(args.runs)}
+        for run, facts in runs.items():  # every run's record and scene checked before any evaluation
             if facts["scene"] not in SCENES:
                 raise RatioError(f"{run} trained on {facts['scene']}, not a driving scene ({', '.join(SCENES)})")
             if args.eval_steps < SCENES[facts["scene"]].time_limit:
