@@ -1,4 +1,4 @@
-"""Differentiable ablations: sensitivities of the return to the scene, and worst-case scene search.
+"""How does the return depend on the scene, and which scene is worst? Gradients through the simulator.
 
     python -m benchmarks.ablations [--parts sensitivity worst-case risk] [--scenes ...]
         [--policies fixed naive aware ...] [--keys 8] [--temperature 0.1] [--grid 11]
@@ -19,7 +19,8 @@
   cvar:0.25, cvar:0.1 and q1, evaluated like Table 1 (`--risk-steps` env steps, difficulty 5),
   on a collision rate against mean speed (Pareto) plot with the three planners. The mean and q1
   levels are the shipped qr-dqn and cqr-dqn-pi seed 0; `--train-missing` trains (or resumes) any
-  level that is not there, at the study's budget, about 20 min each here.
+  level that is not there, at the study's budget, about 43-55 min each here (the curve's two
+  runs, by their metrics.jsonl).
 
 Writes OUT/ablations.json, OUT/ablation_sensitivity.png and OUT/worst_case_SCENE_POLICY.png (the
 first two parts), OUT/risk_levels.json and OUT/risk_pareto.png (the last), each JSON rewritten
@@ -27,13 +28,14 @@ as its results come in.
 
 The module is about 310 lines because it is the one CLI of the study's three parts (sensitivity,
 worst case, risk levels), each a short function over `jaxocc.evaluation.ablation`, with their
-resume-by-arguments bookkeeping and plots; the risk-level study itself is `benchmarks/risk_levels.py`.
+resume-by-arguments bookkeeping and plots; the risk-level study itself is `jaxocc.evaluation.risk_levels`.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import pathlib
+import sys
 import time
 
 import jax
@@ -44,9 +46,8 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from benchmarks import risk_levels  # noqa: E402
 from jaxocc.agents import planners, policies  # noqa: E402
-from jaxocc.evaluation import ablation  # noqa: E402
+from jaxocc.evaluation import ablation, risk_levels  # noqa: E402
 from jaxocc.evaluation.table import AGENTS, PLANNERS, policy_path  # noqa: E402
 from jaxocc.files import atomic_write  # noqa: E402
 from jaxocc.sim import render  # noqa: E402
@@ -183,6 +184,60 @@ def plot_sensitivity(path, results):
     plt.close(fig)
 
 
+PLANNER_MARKERS = {"fixed": "x", "naive": "+", "aware": "*"}  # the risk plot's reference marks
+
+
+def plot_pareto(path, results: dict) -> pathlib.Path:
+    """The Pareto plot: collision % against mean speed per level (95% Wilson bars), the levels
+    joined from mean to q1, the front's points filled; the planners as black reference marks."""
+    scenes = list(results)
+    fig, axes = plt.subplots(1, len(scenes), figsize=(max(8.0, 6.5 * len(scenes)), 4.8), squeeze=False)
+    for ax, scene in zip(axes[0], scenes):
+        levels = {lv: s for lv, s in results[scene]["levels"].items() if s is not None}
+        v = [s["v_bar"] for s in levels.values()]
+        c = [s["collision_pct"] for s in levels.values()]
+        bounds = [s["collision_pct_ci95"] for s in levels.values()]
+        err = [[y - lo for y, (lo, _) in zip(c, bounds)], [hi - y for y, (_, hi) in zip(c, bounds)]]
+        ax.errorbar(v, c, yerr=err, color="tab:blue", lw=1, capsize=3, zorder=2, label="CQR-DQN$_\\pi$ by value")
+        for (lv, s), x, y in zip(levels.items(), v, c):
+            ax.scatter([x], [y], s=55, zorder=3, edgecolor="tab:blue",
+                       facecolor="tab:blue" if s.get("pareto") else "white")
+            ax.annotate(lv, (x, y), textcoords="offset points", xytext=(6, 4), fontsize=8)
+        for name, s in results[scene]["planners"].items():
+            ax.scatter([s["v_bar"]], [s["collision_pct"]], marker=PLANNER_MARKERS.get(name, "o"), s=80,
+                       color="k", zorder=3)
+            ax.annotate(name, (s["v_bar"], s["collision_pct"]), textcoords="offset points", xytext=(6, -10),
+                        fontsize=8)
+        missing = [lv for lv, s in results[scene]["levels"].items() if s is None]
+        ax.set_title(f"{scene}" + (f" (missing: {', '.join(missing)})" if missing else ""))
+        ax.set_xlabel("mean speed v_bar (m/s)")
+        ax.set_ylabel("collision rate (% of episodes)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left")
+    fig.suptitle("Risk-level ablation. Filled: the levels' Pareto front (better is lower right)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return pathlib.Path(path)
+
+
+def run_risk(checkpoints, scenes, out_dir, levels=risk_levels.LEVELS, steps: int = 10_000, train_missing: bool = False,
+        log=print) -> dict:
+    """The study: train the missing levels if asked, evaluate, write OUT/risk_levels.json and
+    OUT/risk_pareto.png."""
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if train_missing:
+        for scene in scenes:
+            for level in levels:
+                log(f"training {level} on {scene} (resumable): {risk_levels.train_command(checkpoints, scene, level)}")
+                risk_levels.train_level(checkpoints, scene, level, progress=sys.stderr.isatty())
+    results = risk_levels.evaluate(checkpoints, scenes, levels, steps, out=out_dir / "risk_levels.json", log=log)
+    png = plot_pareto(out_dir / "risk_pareto.png", results)
+    log(f"wrote {out_dir / 'risk_levels.json'} and {png}")
+    return results
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--parts", nargs="+", default=list(PARTS), help=f"any of: {', '.join(PARTS)}")
@@ -225,7 +280,7 @@ def main(argv=None):
     if "sensitivity" in args.parts or "worst-case" in args.parts:
         report = differentiable_parts(parser, args)
     if "risk" in args.parts:
-        risk = risk_levels.run(args.checkpoints, args.scenes, args.out, levels, args.risk_steps, args.train_missing,
+        risk = run_risk(args.checkpoints, args.scenes, args.out, levels, args.risk_steps, args.train_missing,
                                log=lambda line: print(line, flush=True))
         report = {**(report or {}), "risk_levels": risk}
     return report

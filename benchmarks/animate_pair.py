@@ -1,4 +1,4 @@
-"""A paired episode, JAX and SUMO side by side, as a GIF: where two drives part.
+"""Where do the JAX and SUMO drives of one episode part? The pair side by side, as a GIF.
 
     python -m benchmarks.animate_pair --policy aware --episode 7 [--episode 9 ...]
         [--scene pedestrian_crossing] [--scene-seed 0] [--difficulty 5] [--out out/pairs]

@@ -22,16 +22,10 @@ from scipy import stats
 
 from jaxocc.evaluation.table import AGENTS, DEFAULT_CHECKPOINTS, SCENES, policy_path
 from jaxocc.files import atomic_write, check_writable
+from jaxocc.training import read_metrics
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results/budget.json")
 CURVES = ("mean_return", "collision_rate")
-
-
-def read_metrics(run: pathlib.Path) -> list:
-    path = pathlib.Path(run) / "metrics.jsonl"
-    if not path.is_file():
-        raise ValueError(f"{run} has no metrics.jsonl: pass a training run's folder (e.g. {policy_path(DEFAULT_CHECKPOINTS, SCENES[0], AGENTS[0]).parent})")
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
 def slope(x, y) -> dict:

@@ -1,4 +1,4 @@
-"""The paper's cliff walk (its Figure 2), learned by the DQN-family agents.
+"""Do the DQN-family agents learn the paper's cliff walk (its Figure 2) as the paper shows?
 
     python -m benchmarks.cliffwalk [--agents dqn qr-dqn cqr-dqn-pi] [--slips 0.1 0.01] [--out DIR]
 

@@ -1,4 +1,4 @@
-"""The paper's Table 1 in real SUMO, beside the same episodes in the JAX simulator, over seeds.
+"""Does Table 1 hold in real SUMO? The paper's Table 1 in SUMO beside the same episodes in JAX.
 
     python -m benchmarks.eval_sumo [--agents fixed aware qr-dqn ...] [--policy NAME=PATH ...]
         [--seeds 0 | all | K ...] [--scenes curved_road pedestrian_crossing] [--episodes 100]

@@ -1,4 +1,4 @@
-"""The paper-style figures: training curves (its Figure 4) and a behaviour plot (its Figure 5).
+"""How did the runs train and how do they drive? Training curves (Figure 4), a behaviour plot (5).
 
     python -m benchmarks.figures [--checkpoints DIR] [--out DIR] [--episodes-steps 3000]
 

@@ -1,4 +1,4 @@
-"""Collision rate by the ego's initial speed: where in the scene's start states a policy fails.
+"""Where in the scene's start states does a policy fail? Collision rate by the initial speed.
 
     python -m benchmarks.initial_speed --scenario curved_road --policies aware PATH ...
         [--episodes 512] [--bins EDGE ...] [--difficulty 5] [--seed 7] [--out FILE]

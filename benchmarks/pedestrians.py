@@ -1,4 +1,4 @@
-"""What SUMO's persons do at the crossing that the JAX pedestrians do not: the stripes they take
+"""What do SUMO's persons do at the crossing that the JAX pedestrians do not? The stripes they take
 on the footway and the crossing when others are there, and the spread of their timing and speed.
 
     python -m benchmarks.pedestrians [--scenes 200] [--trials 280] [--seed 0]
@@ -30,7 +30,13 @@ step, and the person's l; the same trial replayed in JAX (`actors.walk` with the
 (the greatest rear at which it still stood), and how often the JAX person is within 0.3 m of
 SUMO's (all sub-steps the person spends near the road).
 
-Prints both tables and writes the summaries and part 1's per-person rows as JSON.
+Part 3, a person and a standing ego: the ego stands with its front at each of --fronts (m along
+the road; the crosswalk spans 73-77 m, the JAX stripe is at 76.04 m) while a lone person of part
+2's trials 0, 7 and 14 walks to the crossing: how far it gets (its greatest l in 16 s: past 8 m it
+crossed, at -1.75 m it waited at the road's edge), in SUMO and in JAX.
+
+Prints the three tables and writes the summaries, part 1's per-person rows and part 3's rows as
+JSON.
 """
 from __future__ import annotations
 
@@ -188,7 +194,6 @@ def jax_vehicle_tracks(params, scene, v, steps: int, crossing_rule: bool = True)
 
 def measure_vehicle(trials, log=print) -> list:
     """Part 2's sub-step rows of the trials `trials` (an int n: trials 0..n-1; or their indices)."""
-    from jaxocc.sim import dynamics
     from sumo_bridge import SumoEnv
 
     rows = []
@@ -213,7 +218,7 @@ def measure_vehicle(trials, log=print) -> list:
                 t.simulationStep()
                 pos = t.person.getPosition("ped0") if "ped0" in t.person.getIDList() else None
                 if pos is not None and prev is not None and -2.5 < prev[1] < 3.0:
-                    rows.append({"trial": trial, "v": v, "front": s_before + 0.5 * lay.ego.length,
+                    rows.append({"trial": trial, "k": k, "v": v, "front": s_before + 0.5 * lay.ego.length,
                                  "rear": s_before - 0.5 * lay.ego.length, "l": prev[1],
                                  "moved": bool(np.hypot(pos[0] - prev[0], pos[1] - prev[1]) > 1e-3),
                                  "held_by_harness": "ped0" in env._held, "sumo_l": pos[1], "jax_l": float(jy[k]),
@@ -222,6 +227,49 @@ def measure_vehicle(trials, log=print) -> list:
             if done % 70 == 0:
                 log(f"  {done}/{len(trials)} trials")
     return rows
+
+
+FRONTS = (74.5, 75.0, 75.1, 75.15, 75.25, 75.5, 76.0, 76.5)  # m: part 3's standing fronts
+
+
+def measure_standing(fronts=FRONTS, trials=(0, 7, 14), log=print) -> list:
+    """Part 3's rows: per front and trial, the greatest l SUMO's person and the JAX person reach
+    in 16 s beside the ego standing with its front at `front` (m)."""
+    from sumo_bridge import SumoEnv
+
+    rows = []
+    with SumoEnv("pedestrian_crossing", difficulty=5) as env:
+        params, lay, t = env.params, env.layout, env.traci
+        steps = 16 * params.dynamics.n_substeps
+        replay = jax.jit(lambda sc: jax_vehicle_tracks(params, sc, jnp.float32(0.0), steps))
+        for front in fronts:
+            for trial in trials:
+                scene, _ = vehicle_trial(env, trial)
+                scene = scene.replace(ego=scene.ego.replace(s=jnp.float32(front - 0.5 * lay.ego.length),
+                                                            v=jnp.float32(0.0)))
+                env.reset(seed=trial, scene=scene)
+                ego, action, sumo_l = env._ego, jnp.zeros(2, jnp.float32), []
+                for _ in range(steps):
+                    ego = env._substep(ego, action)
+                    env.move_ego(ego)
+                    env._give_way(ego)
+                    t.simulationStep()
+                    if "ped0" in t.person.getIDList():
+                        sumo_l.append(t.person.getPosition("ped0")[1])
+                rows.append({"front": float(front), "trial": trial, "sumo_max_l": float(max(sumo_l)),
+                             "jax_max_l": float(np.max(np.asarray(replay(scene))))})
+        log(f"  part 3: {len(rows)} standing trials")
+    return rows
+
+
+def standing_table(rows: list) -> str:
+    lines = ["| front (m) | SUMO: greatest l per trial (m) | JAX (m) |", "|---|---|---|"]
+    for front in sorted({r["front"] for r in rows}):
+        rs = [r for r in rows if r["front"] == front]
+        sumo = " / ".join(f"{r['sumo_max_l']:.2f}" for r in rs)
+        jax_l = " / ".join(f"{r['jax_max_l']:.2f}" for r in rs)
+        lines.append(f"| {front:.2f} | {sumo} | {jax_l} |")
+    return "\n".join(lines)
 
 
 def summarise_vehicle(rows: list, lay) -> dict:
@@ -316,10 +364,12 @@ def main(argv=None):
     vehicle = measure_vehicle(args.trials)
     vsummary = summarise_vehicle(vehicle, make("pedestrian_crossing").layout)
     print(vehicle_table(vsummary))
+    standing = measure_standing()
+    print(standing_table(standing))
     command = "python -m benchmarks.pedestrians " + " ".join(sys.argv[1:] if argv is None else argv)
     atomic_write(args.out, json.dumps({"command": command, "scenes": args.scenes, "seed": args.seed,
                                        "summary": summary, "vehicle_trials": args.trials,
-                                       "vehicle_summary": vsummary, "persons": rows},
+                                       "vehicle_summary": vsummary, "standing": standing, "persons": rows},
                                       indent=1))
     print(f"wrote {args.out}")
     return summary, vsummary

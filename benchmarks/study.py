@@ -1,4 +1,4 @@
-"""The paper's study: a grid of training runs (agents x scenes x seeds), then their evaluation.
+"""What do the paper's agents do here over seeds? The grid of runs (agents x scenes x seeds), evaluated.
 
     python -m benchmarks.study [--agents qr-dqn cqr-dqn-pi ...] [--scenes curved_road ...]
         [--seeds 3] [--steps 500000] [--set KEY=VALUE ...] [--eval-steps 10000]

@@ -1,4 +1,4 @@
-"""Where SUMO and JAX disagree, episode by episode: the paired episodes of an eval_sumo run.
+"""Where do SUMO and JAX disagree, episode by episode? The paired episodes of an eval_sumo run.
 
     python -m benchmarks.sumo_gap [--records benchmarks/results/sumo/episodes.jsonl]
         [--names dqn qr-dqn ...] [--scenes pedestrian_crossing ...] [--out RECORDS_DIR/sumo_gap.json]

@@ -1,4 +1,4 @@
-"""The paper's Table 1 for our simulator: metrics by agent over its training seeds, both scenes.
+"""What is the paper's Table 1 in the JAX simulator? Metrics by agent over its seeds, both scenes.
 
     python -m benchmarks.table1 --backend jax [--steps 10000] [--seeds all | K ...]
         [--checkpoints DIR] [--out DIR]

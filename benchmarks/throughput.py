@@ -1,4 +1,4 @@
-"""Env-steps per second of the JAX simulator, side by side over batch sizes and host devices.
+"""How fast is the JAX simulator? Env-steps per second over batch sizes and host devices.
 
     python -m benchmarks.throughput [--batch-sizes 1 64 1024 4096] [--devices 1 2] [--out FILE]
     python -m benchmarks.throughput --sumo [--sumo-steps 2000] [--workers 2]

@@ -1,4 +1,4 @@
-"""Training speed of each agent family on both scenes at the default config.
+"""How fast does each agent family train? Seconds per update and env steps/s, both scenes.
 
     python -m benchmarks.train_speed [--families dqn sac] [--chunks 3] [--out DIR] [--compare-seeds N]
         [--updates-per-step 1 [2 4 ...]] [--baseline REV [--rounds 2]] [--variant KEY=VALUE ...]

@@ -25,12 +25,12 @@ import sys
 
 import numpy as np
 
-from benchmarks.budget import read_metrics
 from jaxocc.agents import policies
 from jaxocc.evaluation.evaluate import DEFAULT_ENVS, evaluate
 from jaxocc.evaluation.table import file_digest
 from jaxocc.files import FolderLock, atomic_write, check_writable
 from jaxocc.sim.scenes import SCENES
+from jaxocc.training import read_metrics
 from jaxocc.training.config import RunConfig
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results/update_ratio")

@@ -1,4 +1,4 @@
-"""The value probe: why an agent drives as it does, along reference episodes.
+"""Why does an agent drive as it does? The value probe: every action's value along reference episodes.
 
     python -m benchmarks.values (--policy PATH | --run FOLDER) [--scenario S] [--reference aware]
         [--collisions [--search 256]] [--episodes 4] [--seed 0] [--difficulty 5]

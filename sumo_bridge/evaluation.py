@@ -21,6 +21,7 @@ import json
 import multiprocessing as mp
 import os
 import pathlib
+import re
 import signal
 import traceback
 from multiprocessing.connection import wait
@@ -63,6 +64,14 @@ FINGERPRINTED = ("jaxocc/sim", "jaxocc/agents", "sumo_bridge")
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
+def jaxocc_version() -> str:
+    """The version in the checkout's pyproject.toml (what the code is, even under an editable
+    install whose metadata is older), else the installed package's."""
+    found = re.search(r'^version = "([^"]+)"', (ROOT / "pyproject.toml").read_text(), re.M) \
+        if (ROOT / "pyproject.toml").is_file() else None
+    return found.group(1) if found else importlib.metadata.version("jaxocc")
+
+
 @functools.lru_cache(maxsize=None)
 def fingerprint(scene: str, difficulty: int) -> str:
     """What made a record besides its policy file, as 16 hex digits of a SHA-256: the jaxocc
@@ -70,7 +79,8 @@ def fingerprint(scene: str, difficulty: int) -> str:
     scene's EnvParams at `difficulty` (layout, grid, dynamics, rules) and the SUMO version
     (the eclipse-sumo and libsumo packages). A change of any of them gives new episodes."""
     h = hashlib.sha256()
-    for dist in ("jaxocc", "eclipse-sumo", "libsumo"):
+    h.update(f"jaxocc=={jaxocc_version()}\n".encode())
+    for dist in ("eclipse-sumo", "libsumo"):
         try:
             version = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:

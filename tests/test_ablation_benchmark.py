@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import jaxocc
-from benchmarks import ablations, risk_levels
+from benchmarks import ablations
 from jaxocc import agents
 from jaxocc.agents import dqn, policies
+from jaxocc.evaluation import risk_levels
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SMALL = (("buffer_size", 400), ("features", 32), ("learning_starts", 40), ("n_quantiles", 8), ("num_envs", 4))
@@ -71,22 +72,22 @@ def test_train_level_exports_a_policy_that_values_by_its_level(tmp_path):
 @pytest.mark.slow
 def test_risk_part_evaluates_levels_and_planners_and_plots(tmp_path, capsys):
     """The risk part on real runs (two levels, 2,048 steps: 32 vector steps of 64 envs, so episodes
-    end): the shipped qr-dqn seed 0, and a CVaR_0.5 run of the first rules put where the study looks."""
+    end): the shipped qr-dqn seed 0 on the curve, and the shipped CVaR_0.5 run there."""
     ck = tmp_path / "checkpoints"
-    for level, source in (("mean", ROOT / "checkpoints/one-update/pedestrian_crossing/qr-dqn/seed0"),
-                          ("cvar:0.5", ROOT / "checkpoints/old-rules/risk/pedestrian_crossing/cvar0.5")):
-        folder = risk_levels.run_dir(ck, "pedestrian_crossing", level)
+    for level, source in (("mean", ROOT / "checkpoints/curved_road/qr-dqn/seed0"),
+                          ("cvar:0.5", ROOT / "checkpoints/risk/curved_road/cvar0.5")):
+        folder = risk_levels.run_dir(ck, "curved_road", level)
         folder.mkdir(parents=True)
         shutil.copy(source / "policy-seed0.msgpack", folder)
-    report = ablations.main(["--parts", "risk", "--scenes", "pedestrian_crossing", "--risk-levels", "mean",
+    report = ablations.main(["--parts", "risk", "--scenes", "curved_road", "--risk-levels", "mean",
                              "cvar:0.5", "--risk-steps", "2048", "--checkpoints", str(ck), "--out", str(tmp_path)])
-    rows = report["risk_levels"]["pedestrian_crossing"]
+    rows = report["risk_levels"]["curved_road"]
     assert set(rows["levels"]) == {"mean", "cvar:0.5"} and set(rows["planners"]) == {"fixed", "naive", "aware"}
     for s in list(rows["levels"].values()) + list(rows["planners"].values()):
         assert s["episodes"] > 0 and 0.0 <= s["collision_pct"] <= 100.0 and s["v_bar"] > 0.0
     assert any(s["pareto"] for s in rows["levels"].values())
     saved = json.loads((tmp_path / "risk_levels.json").read_text())
-    assert saved["results"]["pedestrian_crossing"]["levels"]["mean"]["policy"].endswith("qr-dqn/seed0/policy-seed0.msgpack")
+    assert saved["results"]["curved_road"]["levels"]["mean"]["policy"].endswith("qr-dqn/seed0/policy-seed0.msgpack")
     assert (tmp_path / "risk_pareto.png").stat().st_size > 10_000
     assert not (tmp_path / "ablations.json").exists()  # the other parts did not run
 

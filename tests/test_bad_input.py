@@ -19,7 +19,7 @@ from jaxocc.training import checkpoints, cli, run
 from jaxocc.training.config import RunConfig
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "checkpoints/one-update/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
+SHIPPED = ROOT / "checkpoints/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
 
 
 def _exit(main, argv, capsys):

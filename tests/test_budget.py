@@ -7,7 +7,7 @@ import pytest
 
 from benchmarks import budget
 
-REAL = "checkpoints/one-update/pedestrian_crossing/qr-dqn/seed0"  # a shipped 500k-env-step run
+REAL = "checkpoints/pedestrian_crossing/qr-dqn/seed0"  # a shipped 500k-env-step run
 
 
 def _rows(values, episodes=100):

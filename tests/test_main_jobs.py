@@ -14,12 +14,12 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 @pytest.mark.slow
 def test_demo_renders_both_scenes_and_rolls_out(tmp_path):
     """The demo, its table from a checkpoints folder of two real agents' seed 0 (one per family:
-    the shipped qr-dqn and a cqr-sac-pi of the first rules; the SUMO main job's test loads every
+    the shipped qr-dqn and cqr-sac-pi; the SUMO main job's test loads every
     shipped one), the others marked missing."""
     ck = tmp_path / "checkpoints"
     for scene in ("pedestrian_crossing", "curved_road"):
-        for agent, source in (("qr-dqn", ROOT / "checkpoints" / "one-update" / scene / "qr-dqn" / "seed0"),
-                              ("cqr-sac-pi", ROOT / "checkpoints" / "old-rules" / scene / "cqr-sac-pi")):
+        for agent, source in (("qr-dqn", ROOT / "checkpoints" / scene / "qr-dqn" / "seed0"),
+                              ("cqr-sac-pi", ROOT / "checkpoints" / scene / "cqr-sac-pi" / "seed0")):
             (ck / scene / agent / "seed0").mkdir(parents=True)
             shutil.copy(source / "policy-seed0.msgpack", ck / scene / agent / "seed0")
     done = subprocess.run(

@@ -86,7 +86,7 @@ def test_bad_evaluation_input(kwargs, message):
 
 
 def test_a_shipped_policy_is_refused_on_another_scene_or_grid():
-    path = pathlib.Path(__file__).resolve().parents[1] / "checkpoints/one-update/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
+    path = pathlib.Path(__file__).resolve().parents[1] / "checkpoints/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
     env = jaxocc.make("curved_road")
     with pytest.raises(policies.PolicyFileError, match="trained on 'pedestrian_crossing'"):
         policies.policy_for(str(path), env, env.make_params(difficulty=5))

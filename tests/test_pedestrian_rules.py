@@ -1,5 +1,5 @@
-"""SUMO's crossing rule in the JAX walk (`actors.crossing_blocked`, `actors.walk`'s
-`crossing_vehicle`) on hand-worked cases and against real SUMO, and the pedestrians' variety for
+"""SUMO's crossing rules in the JAX walk (`actors.crossing_blocked`, `actors.entry_blocked`,
+`actors.walk`'s `crossing_vehicle`) on hand-worked cases and against real SUMO, and the pedestrians' variety for
 training (`actors.vary_pedestrians`, `EnvParams.ped_start_jitter` / `ped_stripe_prob`)."""
 import jax
 import jax.numpy as jnp
@@ -35,9 +35,9 @@ def test_the_hand_worked_thresholds():
     # 10 m/s: braking front 72 + 100 / 9 is far past the stripe; on the junction at 72 > 71.95.
     assert _after(on_road, 72.0, 10.0) == pytest.approx(on_road)
     assert _after(on_road, 71.9, 10.0) == pytest.approx(on_road + 0.15)  # not yet on the junction
-    # 2 m/s: braking front 75.9 + 4 / 9 = 76.34 < 76.04 + 0.40; 76.1 + 4 / 9 = 76.54 > 76.44.
-    assert _after(on_road, 75.9, 2.0) == pytest.approx(on_road + 0.15)
-    assert _after(on_road, 76.1, 2.0) == pytest.approx(on_road)
+    # 2 m/s: braking front 75.3 + 4 / 9 = 75.74 < 76.04 - 0.25; 75.4 + 4 / 9 = 75.84 > 75.79.
+    assert _after(on_road, 75.3, 2.0) == pytest.approx(on_road + 0.15)
+    assert _after(on_road, 75.4, 2.0) == pytest.approx(on_road)
     # Released once the rear has passed the stripe's near side (76.04 - 0.3 = 75.74).
     assert _after(on_road, 75.7 + 4.5, 10.0) == pytest.approx(on_road)
     assert _after(on_road, 75.8 + 4.5, 10.0) == pytest.approx(on_road + 0.15)
@@ -54,6 +54,21 @@ def test_where_a_held_pedestrian_stands():
     # Without the crossing vehicle, the old rule alone: it walks on.
     peds = actors.walk(_ped(ENTRY + 1.0), 0.0, 0.1, FAR, LAY)
     assert float(peds.walked[0]) == pytest.approx(ENTRY + 1.15)
+
+
+def test_a_slow_or_standing_vehicle_near_the_stripe_keeps_a_pedestrian_off_the_road():
+    # Standing, front 75.15 > 76.04 - 0.915 = 75.125 (on the junction, rear 70.65 before 75.74): it
+    # waits at the road's edge, also once it stands exactly there; front 75.10 it walks on.
+    assert _after(ENTRY - 0.05, 75.15, 0.0) == pytest.approx(ENTRY)
+    assert _after(ENTRY, 75.15, 0.0) == pytest.approx(ENTRY)
+    assert _after(ENTRY - 0.05, 75.10, 0.0) == pytest.approx(ENTRY + 0.10)
+    # At 0.5 m/s the braking front 75.15 + 0.25 / 9 is short of 75.79 (crossing_blocked does not
+    # hold), this rule does; one already on the road is left to the other rules (it walks on).
+    assert _after(ENTRY - 0.05, 75.15, 0.5) == pytest.approx(ENTRY)
+    assert _after(ENTRY + 1.0, 75.15, 0.5) == pytest.approx(ENTRY + 1.15)
+    # Released once the rear has passed the stripe's near side (75.74).
+    assert _after(ENTRY - 0.05, 75.70 + 4.5, 0.0) == pytest.approx(ENTRY)
+    assert _after(ENTRY - 0.05, 75.80 + 4.5, 0.0) == pytest.approx(ENTRY + 0.10)
 
 
 def test_the_env_holds_a_pedestrian_on_the_crossing_while_the_ego_drives_through():
@@ -107,19 +122,38 @@ def test_bad_variety_is_refused_naming_the_field(field, value):
         make("pedestrian_crossing").make_params(**{field: value})
 
 
-def test_the_crossing_rule_follows_sumo_s_persons():
-    """Real SUMO: a lone person on the crossing and the ego at 6, 8 and 10 m/s, timed so that it
-    is on the junction while the person crosses: SUMO's person stands, and the JAX person stays
-    within 0.3 m of it on nearly every sub-step (before this rule: 65-76%)."""
+@pytest.mark.parametrize("speeds, least", [((4, 5, 6), 0.97), ((0, 1, 2), 0.9)], ids=["6-10 m/s", "2-4 m/s"])
+def test_the_crossing_rule_follows_sumo_s_persons(speeds, least):
+    """Real SUMO: a lone person on the crossing and the ego at 6, 8 and 10 m/s (or 2, 3 and 4),
+    timed so that it is on the junction while the person crosses: SUMO's person stands, and the
+    JAX person stays within 0.3 m of it on nearly every sub-step (without the rule: 47-76%; at 2-4
+    m/s these trials agree on 92.5% of sub-steps, on 67.7% with the braking front's first fit,
+    0.40 m past the stripe)."""
     from benchmarks import pedestrians
 
-    trials = [7 * j + i for j in (17, 20, 23, 26) for i in (4, 5, 6)]  # speeds 6, 8, 10 m/s
+    trials = [7 * j + i for j in (17, 20, 23, 26) for i in speeds]  # pedestrians.SPEEDS[i]
     rows = pedestrians.measure_vehicle(trials, log=lambda *_: None)
     stood = [r for r in rows if not r["moved"] and not r["held_by_harness"]]
     assert len(stood) > 30  # SUMO's own rule held the person (not the harness's)
     agree = np.mean([abs(r["jax_l"] - r["sumo_l"]) < 0.3 for r in rows])
     before = np.mean([abs(r["jax_l_without_rule"] - r["sumo_l"]) < 0.3 for r in rows])
-    assert agree >= 0.97 and before < 0.9
+    assert agree >= least and before < 0.9, (agree, before)
+
+
+def test_a_standing_ego_keeps_sumo_s_person_off_the_road_as_the_jax_one():
+    """Real SUMO: the ego standing with its front at 74.5-76 m and a lone person walking to the
+    crossing: SUMO's person crosses in front of a front at or before 75.10 m and waits at the
+    road's edge for one at 75.15 m or more; the JAX person does the same (`entry_blocked`)."""
+    from benchmarks import pedestrians
+
+    rows = pedestrians.measure_standing([74.5, 75.1, 75.15, 75.5, 76.0], trials=(0, 7), log=lambda *_: None)
+    assert len(rows) == 10
+    for r in rows:
+        crosses = r["front"] <= 75.1
+        assert (r["sumo_max_l"] > 8.0) == crosses and (r["jax_max_l"] > 8.0) == crosses, r
+        if not crosses:
+            assert r["sumo_max_l"] == pytest.approx(LAY.road.right_edge, abs=0.1)
+            assert r["jax_max_l"] == pytest.approx(LAY.road.right_edge, abs=0.1)
 
 
 def test_the_measurement_reads_a_track_by_hand():

@@ -350,7 +350,7 @@ def test_eval_sumo_rejects_a_corrupt_or_mismatched_checkpoint(tmp_path):
     junk.write_bytes(b"\x00not a policy")
     done = _eval_sumo("--policy", f"x={junk}", "--scenes", "curved_road")
     assert done.returncode == 2 and "not a readable jaxocc policy" in done.stderr
-    shipped = "checkpoints/one-update/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
+    shipped = "checkpoints/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
     done = _eval_sumo("--policy", f"x={shipped}", "--scenes", "curved_road")
     assert done.returncode == 2 and "trained on 'pedestrian_crossing'" in done.stderr
     for names in (("qr-dqn",), ("x", "x")):  # a name taken by an agent, or given twice
@@ -379,11 +379,11 @@ def test_eval_sumo_cli_writes_the_table_and_resumes(tmp_path):
 
 @pytest.mark.slow
 def test_eval_sumo_summarises_an_agent_over_its_training_seeds(tmp_path):
-    """Two real qr-dqn policy files as seeds 0 and 1 (the shipped one and the first rules' one):
+    """Two real qr-dqn policy files as seeds 0 and 1 (the shipped seeds 0 and 1):
     each is run on the same scenes, and the row's summary is their mean with a bootstrap interval."""
     ck = tmp_path / "ck"
-    for seed, source in ((0, ROOT / "checkpoints/one-update/curved_road/qr-dqn/seed0"),
-                         (1, ROOT / "checkpoints/old-rules/curved_road/qr-dqn")):
+    for seed, source in ((0, ROOT / "checkpoints/curved_road/qr-dqn/seed0"),
+                         (1, ROOT / "checkpoints/curved_road/qr-dqn/seed1")):
         (ck / "curved_road" / "qr-dqn" / f"seed{seed}").mkdir(parents=True)
         shutil.copy(source / "policy-seed0.msgpack", ck / "curved_road" / "qr-dqn" / f"seed{seed}")
     done = _eval_sumo("--agents", "qr-dqn", "--seeds", "all", "--scenes", "curved_road", "--episodes", "4",

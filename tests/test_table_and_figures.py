@@ -9,8 +9,8 @@ from benchmarks import figures, table1
 from jaxocc.evaluation import table
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "checkpoints/one-update/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
-OLD_DQN = ROOT / "checkpoints/old-rules/pedestrian_crossing/dqn/policy-seed0.msgpack"  # the first rules' run
+SHIPPED = ROOT / "checkpoints/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
+SEED1_DQN = ROOT / "checkpoints/pedestrian_crossing/dqn/seed1/policy-seed0.msgpack"  # the shipped seed 1
 
 
 def test_markdown_marks_missing_agents_and_shows_intervals_and_the_paper_beside():
@@ -57,7 +57,7 @@ def test_seeds_are_found_in_the_seed_folders_and_parsed(tmp_path):
 @pytest.mark.slow
 def test_table1_evaluates_planners_and_seeds_writes_json_and_resumes(tmp_path, capsys):
     ck = tmp_path / "ck"
-    for k, source in ((0, SHIPPED), (1, OLD_DQN)):  # two real dqn policy files as two seeds
+    for k, source in ((0, SHIPPED), (1, SEED1_DQN)):  # two real dqn policy files as two seeds
         table.policy_path(ck, "pedestrian_crossing", "dqn", k).parent.mkdir(parents=True)
         shutil.copy(source, table.policy_path(ck, "pedestrian_crossing", "dqn", k))
     table1.main(["--steps", "128", "--checkpoints", str(ck), "--out", str(tmp_path)])

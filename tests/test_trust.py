@@ -101,7 +101,7 @@ def test_the_main_job_writes_to_a_fresh_folder_and_reuses_only_when_asked(tmp_pa
     assert "--resume" in eval_sumo.output_folder(ns, options)[1]
 
 
-def test_the_fingerprint_changes_with_the_layout_params_and_code(tmp_path, monkeypatch):
+def test_the_fingerprint_changes_with_the_layout_params_code_and_version(tmp_path, monkeypatch):
     crossing = evaluation.fingerprint("pedestrian_crossing", 5)
     assert crossing == evaluation.fingerprint("pedestrian_crossing", 5)
     assert crossing != evaluation.fingerprint("pedestrian_crossing", 4)  # other params
@@ -109,12 +109,22 @@ def test_the_fingerprint_changes_with_the_layout_params_and_code(tmp_path, monke
     # A copy of the fingerprinted code with the scenes' layout edited (one pedestrian fewer).
     for folder in evaluation.FINGERPRINTED:
         shutil.copytree(ROOT / folder, tmp_path / folder)
-    scenes = tmp_path / "jaxocc/sim/scenes.py"
-    scenes.write_text(scenes.read_text() + "\nN_PEDESTRIANS_EDITED = 1\n")
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
     monkeypatch.setattr(evaluation, "ROOT", tmp_path)
     evaluation.fingerprint.cache_clear()
     try:
-        assert evaluation.fingerprint("pedestrian_crossing", 5) != crossing
+        assert evaluation.fingerprint("pedestrian_crossing", 5) == crossing  # the same code and version
+        scenes = tmp_path / "jaxocc/sim/scenes.py"
+        scenes.write_text(scenes.read_text() + "\nN_PEDESTRIANS_EDITED = 1\n")
+        evaluation.fingerprint.cache_clear()
+        edited = evaluation.fingerprint("pedestrian_crossing", 5)
+        assert edited != crossing
+        # The version in pyproject.toml, which CHANGELOG.md describes, is part of it too.
+        pyproject = tmp_path / "pyproject.toml"
+        version = evaluation.jaxocc_version()
+        pyproject.write_text(pyproject.read_text().replace(f'version = "{version}"', 'version = "99.0.0"'))
+        evaluation.fingerprint.cache_clear()
+        assert evaluation.jaxocc_version() == "99.0.0" and evaluation.fingerprint("pedestrian_crossing", 5) != edited
     finally:
         monkeypatch.undo()
         evaluation.fingerprint.cache_clear()

@@ -22,7 +22,7 @@ from jaxocc.training import checkpoints, cli, loop, run
 from jaxocc.training.config import RunConfig
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "checkpoints/one-update/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
+SHIPPED = ROOT / "checkpoints/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
 
 
 # ------------------------------------------------------------------ 4: NaN or inf in a policy or checkpoint

@@ -10,8 +10,8 @@ from conftest import refused
 
 from benchmarks import values
 
-SHIPPED = "checkpoints/one-update/pedestrian_crossing/{}/seed0/policy-seed0.msgpack"  # final rules, one update per vector step
-SAC_FILE = "checkpoints/old-rules/pedestrian_crossing/sac/policy-seed0.msgpack"  # a real SAC policy file
+SHIPPED = "checkpoints/pedestrian_crossing/{}/seed0/policy-seed0.msgpack"  # the shipped study's seed 0
+SAC_FILE = "checkpoints/pedestrian_crossing/sac/seed0/policy-seed0.msgpack"  # a real SAC policy file
 
 
 def test_the_probe_writes_every_action_s_values_and_the_choice(tmp_path):
@@ -40,14 +40,14 @@ def test_the_agent_drives_its_own_episodes_and_collisions_are_picked_out(tmp_pat
     for ep in result["episodes"]:
         for row in ep["steps"]:
             np.testing.assert_allclose(row["reference_action"], row["actions"][row["chosen"]], atol=1e-6)
-    curve = "checkpoints/one-update/curved_road/cqr-dqn-tau/seed0/policy-seed0.msgpack"  # 32% collisions
+    curve = "checkpoints/curved_road/cqr-dqn-pi/seed0/policy-seed0.msgpack"  # 37.7% collisions (eval.json)
     result = values.main(["--policy", curve, "--reference", "agent", "--collisions", "--search", "32",
                           "--episodes", "2", "--out", str(tmp_path)])
     assert result["only_collisions"] and result["rolled_out"] == 32 and 2 <= result["collided"] <= 32
     assert len(result["episodes"]) == 2 and result["episodes"][0]["index"] < result["episodes"][1]["index"]
     for ep in result["episodes"]:
         assert ep["collision"] and ep["collision_step"] == ep["steps"][-1]["t"] == ep["length"] - 1
-    assert (tmp_path / "values-cqr-dqn-tau-curved_road-agent-collisions.png").stat().st_size > 10_000
+    assert (tmp_path / "values-cqr-dqn-pi-curved_road-agent-collisions.png").stat().st_size > 10_000
 
 
 def test_bad_input_exits_2(tmp_path, capsys):

@@ -15,7 +15,8 @@ the vehicle has gone (`walk`). A vehicle that is not yet there they walk in fron
 behind the van does not see them, and they do not look. Once it is on the crossing's junction,
 they stop for it as SUMO's persons do (`crossing_blocked`, measured in SUMO: those on the ego
 lane's part of the crossing stand, those before it wait at the road's edge, until its rear has
-passed their stripe). For training, `vary_pedestrians` adds a variety about this walk (a start
+passed their stripe), and do not step onto the road in front of one whose front is near their
+stripe, however slow (`entry_blocked`). For training, `vary_pedestrians` adds a variety about this walk (a start
 time jitter, another stripe), domain randomisation with the range SUMO's persons show.
 
 The curve's jam car stands in the ego lane until its jam clears at `clear_time`, then drives off
@@ -37,10 +38,11 @@ FOOTWAY_CORNER = 1.5  # m before the crosswalk's centre line where the footway t
 FOOTWAY_STRIPE = -0.69  # m from the footway's centre line (l) of the stripe SUMO walks a lone person on
 CROSSING_STRIPE = 1.04  # m past the crosswalk's centre line (s) of the stripe a lone person crosses on
 # SUMO's persons stop for a vehicle on the crossing's junction (`crossing_blocked`), measured in our
-# network (python -m benchmarks.pedestrians --part vehicle, docs/sumo.md):
+# network (python -m benchmarks.pedestrians, its part 2, docs/sumo.md):
 JUNCTION_MARGIN = 1.05  # m: netconvert's junction reaches this far past each side of the crosswalk
 SUMO_DECEL = 4.5  # m/s^2: the ego's braking in SUMO's eyes (its vType's default decel)
-BLOCK_AHEAD = 0.40  # m: a vehicle's braking front this far past a person's stripe blocks it
+BLOCK_AHEAD = -0.25  # m: a vehicle's braking front past (stripe + this) blocks a person on it
+ENTRY_AHEAD = 0.915  # m: a vehicle's front this close before a person's stripe keeps it off the road
 STRIPE_WIDTH = 0.64  # m: SUMO's striping model's stripe (--pedestrian.striping.stripe-width default)
 
 
@@ -174,7 +176,7 @@ def crossing_blocked(peds: Pedestrians, front, rear, speed, layout: SceneLayout)
     start of the sub-step (SUMO's persons see the vehicle where it was). Measured in SUMO: once
     the vehicle's front is on the crossing's junction (past crosswalk.s - width / 2 -
     JUNCTION_MARGIN), a person whose stripe (s) its braking front (front + speed^2 / (2
-    SUMO_DECEL)) has passed by BLOCK_AHEAD, and whose near side (stripe - radius) its rear has not
+    SUMO_DECEL)) is past stripe + BLOCK_AHEAD (0.25 m before it), and whose near side (stripe - radius) its rear has not
     yet passed, does not walk while it is on the ego lane's part of the crossing, and walks no
     further than the road's edge before it (`walk`). Pedestrians past the ego lane walk on."""
     cw = layout.crosswalk
@@ -185,6 +187,20 @@ def crossing_blocked(peds: Pedestrians, front, rear, speed, layout: SceneLayout)
             & (rear < stripe - layout.pedestrians.radius))
 
 
+def entry_blocked(peds: Pedestrians, front, rear, layout: SceneLayout):
+    """(n,) bool: whether each pedestrian not yet on the road is kept off it by a vehicle along the
+    ego lane whose front and rear are at s `front` and `rear` (m): SUMO's persons do not step onto
+    the crossing while a vehicle on its junction has its front past stripe - ENTRY_AHEAD and its
+    rear not past the stripe's near side, at any speed (measured in SUMO with the ego standing: a
+    lone person on the 76.04 m stripe waits at the road's edge for a front at 75.15 m, crosses in
+    front of one at 75.10 m). It adds to `crossing_blocked` where the ego is slow (below about
+    2.4 m/s, where front + speed^2 / (2 SUMO_DECEL) can still be short of stripe + BLOCK_AHEAD)."""
+    cw = layout.crosswalk
+    stripe = peds.waypoints[:, 2, 0]
+    on_junction = front > cw.s - 0.5 * cw.width - JUNCTION_MARGIN
+    return on_junction & (front > stripe - ENTRY_AHEAD) & (rear < stripe - layout.pedestrians.radius)
+
+
 def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout, crossing_vehicle=None) -> Pedestrians:
     """The pedestrians after walking from time t_from to t_to (s; a sub-step), each at its speed
     from its t0 on, giving way to the vehicle of footprint `vehicle_box` (5,) as SUMO's persons do
@@ -193,8 +209,9 @@ def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout, cros
     a pedestrian is in its path hits it.
 
     `crossing_vehicle` (front s, rear s, speed) of the same vehicle at t_from, where given (the env
-    gives the ego's), adds SUMO's crossing rule (`crossing_blocked`): a held pedestrian on the ego
-    lane's part of the crossing stands, one before the road walks up to the road's edge."""
+    gives the ego's), adds SUMO's crossing rules: a pedestrian held by `crossing_blocked` on the ego
+    lane's part of the crossing stands, and one before the road held by it or by `entry_blocked`
+    walks up to the road's edge."""
     if layout.pedestrians is None:
         return peds
     rule = layout.pedestrians
@@ -208,11 +225,12 @@ def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout, cros
     if crossing_vehicle is not None and layout.crosswalk is not None:
         front, rear, speed = crossing_vehicle
         held = crossing_blocked(peds, front, rear, speed, layout)
+        kept_off = held | entry_blocked(peds, front, rear, layout)
         entry = starts[:, 2]  # distance walked where the crossing leg starts (the road's edge)
         lane_end = entry + layout.road.lane_width  # the ego lane's far border along the crossing leg
         before = jnp.minimum(walked, jnp.maximum(entry, peds.walked))  # up to the edge, never back
         in_lane = (peds.walked >= entry) & (peds.walked < lane_end)
-        walked = jnp.where(held & (peds.walked < entry), before, jnp.where(held & in_lane, peds.walked, walked))
+        walked = jnp.where(kept_off & (peds.walked <= entry), before, jnp.where(held & in_lane, peds.walked, walked))
     return peds.replace(walked=walked)
 
 

@@ -168,8 +168,9 @@ PEDESTRIAN_CROSSING = SceneLayout(
     ego=EGO.replace(speed0_range=(5.0, 10.0)),
     crosswalk=Crosswalk(s=75.0, width=4.0),
     # The van ends 3.5 m before the crosswalk, 1 m from the road at difficulty 5: a careful
-    # driver that creeps and looks sees a pedestrian step out in time (the aware planner: 3.1%
-    # collisions at 8.5 m/s), where at 0.3 m and 0.5 m before the crosswalk nobody could.
+    # driver that creeps and looks sees a pedestrian step out in time (the aware planner: 1.6%
+    # collisions, python -m jaxocc.evaluate --policy aware --scenario pedestrian_crossing), where
+    # at 0.3 m and 0.5 m before the crosswalk nobody could.
     occluder=Occluder(length=8.0, width=2.5, end_s=69.5, gap=(4.0, 3.0, 2.0, 1.5, 1.0)),
     pedestrians=Pedestrians(count=4, radius=0.3, speed_range=(1.0, 2.0), spawn_time_range=(0.0, 8.0),
                             spawn_depth_range=(0.5, 3.0), far_margin=3.0),

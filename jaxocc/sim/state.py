@@ -105,8 +105,8 @@ class EnvState:
     barrier_radius: jnp.ndarray  # () m; unused where the layout has no barrier
     ogm: jnp.ndarray  # (size, size) the OGM observed at time t
     # How the episode ended (both False while it runs). A step of an ended episode is a no-op.
-    terminated: jnp.ndarray  # bool: a collision or the end of the road
-    truncated: jnp.ndarray  # bool: the time limit
+    terminated: jnp.ndarray  # bool: a collision (the only terminal end)
+    truncated: jnp.ndarray  # bool: the time limit or the end of the road
 
 
 def ego_box(ego: EgoState, params: EnvParams) -> jnp.ndarray:

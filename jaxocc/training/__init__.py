@@ -2,6 +2,6 @@
 runs and the CLI (`python -m jaxocc.train`)."""
 from jaxocc.training.checkpoints import CheckpointError
 from jaxocc.training.config import RunConfig, parse_settings
-from jaxocc.training.run import TrainingError, train
+from jaxocc.training.run import TrainingError, read_metrics, train
 
-__all__ = ["CheckpointError", "RunConfig", "TrainingError", "parse_settings", "train"]
+__all__ = ["CheckpointError", "RunConfig", "TrainingError", "parse_settings", "read_metrics", "train"]

@@ -128,6 +128,15 @@ def _keep_metrics_until(path: pathlib.Path, env_steps: int) -> None:
     atomic_write(path, "".join(line + "\n" for line in kept))
 
 
+def read_metrics(run) -> list[dict]:
+    """The records of a run folder's metrics.jsonl (one dict per seed per chunk), in file order."""
+    path = pathlib.Path(run) / "metrics.jsonl"
+    if not path.is_file():
+        raise ValueError(f"{run} has no metrics.jsonl: pass a training run's folder (one that "
+                         "`python -m jaxocc.train --out` wrote, e.g. checkpoints/curved_road/qr-dqn/seed0)")
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
 class _Progress:
     """A rich progress bar with env-steps/s, mean return, collision rate and difficulty."""
 
