@@ -15,18 +15,18 @@
   scene, projected Adam steps on the scene parameters minimise its smooth survival. The found
   scene is replayed in the hard simulator and, unless --no-sumo, in SUMO; `--keys` random scenes
   of the same ranges (the same episode draws) give the random baseline.
-- Risk levels (`benchmarks.risk_levels`). CQR-DQN_pi with its value at mean, cvar:0.5,
+- Risk levels (`jaxocc.evaluation.risk_levels`). CQR-DQN_pi with its value at mean, cvar:0.5,
   cvar:0.25, cvar:0.1 and q1, evaluated like Table 1 (`--risk-steps` env steps, difficulty 5),
   on a collision rate against mean speed (Pareto) plot with the three planners. The mean and q1
   levels are the shipped qr-dqn and cqr-dqn-pi seed 0; `--train-missing` trains (or resumes) any
-  level that is not there, at the study's budget, about 43-55 min each here (the curve's two
-  runs, by their metrics.jsonl).
+  level that is not there, at the study's budget, under an hour each here (the curve's two runs:
+  43 and 55 min of training chunks by their metrics.jsonl).
 
 Writes OUT/ablations.json, OUT/ablation_sensitivity.png and OUT/worst_case_SCENE_POLICY.png (the
 first two parts), OUT/risk_levels.json and OUT/risk_pareto.png (the last), each JSON rewritten
 as its results come in.
 
-The module is about 310 lines because it is the one CLI of the study's three parts (sensitivity,
+The module is about 370 lines because it is the one CLI of the study's three parts (sensitivity,
 worst case, risk levels), each a short function over `jaxocc.evaluation.ablation`, with their
 resume-by-arguments bookkeeping and plots; the risk-level study itself is `jaxocc.evaluation.risk_levels`.
 """

@@ -30,7 +30,7 @@ step, and the person's l; the same trial replayed in JAX (`actors.walk` with the
 (the greatest rear at which it still stood), and how often the JAX person is within 0.3 m of
 SUMO's (all sub-steps the person spends near the road).
 
-Part 3, a person and a standing ego: the ego stands with its front at each of --fronts (m along
+Part 3, a person and a standing ego: the ego stands with its front at each of FRONTS (m along
 the road; the crosswalk spans 73-77 m, the JAX stripe is at 76.04 m) while a lone person of part
 2's trials 0, 7 and 14 walks to the crossing: how far it gets (its greatest l in 16 s: past 8 m it
 crossed, at -1.75 m it waited at the road's edge), in SUMO and in JAX.
