@@ -221,8 +221,8 @@ def plot_pareto(path, results: dict) -> pathlib.Path:
     return pathlib.Path(path)
 
 
-def run_risk(checkpoints, scenes, out_dir, levels=risk_levels.LEVELS, steps: int = 10_000, train_missing: bool = False,
-        log=print) -> dict:
+def run_risk(checkpoints, scenes, out_dir, levels=risk_levels.LEVELS, steps: int = 10_000,
+             train_missing: bool = False, log=print) -> dict:
     """The study: train the missing levels if asked, evaluate, write OUT/risk_levels.json and
     OUT/risk_pareto.png."""
     out_dir = pathlib.Path(out_dir)
@@ -281,7 +281,7 @@ def main(argv=None):
         report = differentiable_parts(parser, args)
     if "risk" in args.parts:
         risk = run_risk(args.checkpoints, args.scenes, args.out, levels, args.risk_steps, args.train_missing,
-                               log=lambda line: print(line, flush=True))
+                        log=lambda line: print(line, flush=True))
         report = {**(report or {}), "risk_levels": risk}
     return report
 

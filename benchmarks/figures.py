@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 
 import jax
@@ -29,6 +28,7 @@ from jaxocc.evaluation.table import AGENTS, PLANNERS, policy_path, shipped_seeds
 from jaxocc.files import check_writable  # noqa: E402
 from jaxocc.sim.env import make  # noqa: E402
 from jaxocc.sim.scenes import SCENES  # noqa: E402
+from jaxocc.training import read_metrics  # noqa: E402
 
 DEFAULT_CHECKPOINTS = pathlib.Path("checkpoints")
 DEFAULT_OUT = pathlib.Path("benchmarks/results")
@@ -45,7 +45,7 @@ def read_runs(checkpoints: pathlib.Path, scene: str) -> dict:
             path = policy_path(checkpoints, scene, agent, seed).parent / "metrics.jsonl"
             if not path.exists():
                 continue
-            rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+            rows = read_metrics(path.parent)
             by_seed[seed] = (np.array([r["env_steps"] for r in rows]),
                              {k: np.array([np.nan if r[k] is None else r[k] for r in rows], float) for k, _ in CURVES})
         if by_seed:

@@ -192,6 +192,17 @@ def jax_vehicle_tracks(params, scene, v, steps: int, crossing_rule: bool = True)
     return jax.lax.scan(body, (scene.ego, scene.peds), jnp.arange(steps, dtype=jnp.float32))[1]
 
 
+def sumo_substep(env, ego, action):
+    """One 0.1 s SUMO step of `env` (a SumoEnv) with the ego driven towards `action` as
+    `SumoEnv.step` drives it (its sub-step, placed by moveToXY, persons held by the 0.5 m rule);
+    returns the ego after it."""
+    ego = env._substep(ego, action)
+    env.move_ego(ego)
+    env._give_way(ego)
+    env.traci.simulationStep()
+    return ego
+
+
 def measure_vehicle(trials, log=print) -> list:
     """Part 2's sub-step rows of the trials `trials` (an int n: trials 0..n-1; or their indices)."""
     from sumo_bridge import SumoEnv
@@ -212,10 +223,7 @@ def measure_vehicle(trials, log=print) -> list:
             ego, action, prev = env._ego, jnp.asarray([v, 0.0], jnp.float32), None
             for k in range(steps):
                 s_before = float(ego.s)
-                ego = env._substep(ego, action)
-                env.move_ego(ego)
-                env._give_way(ego)
-                t.simulationStep()
+                ego = sumo_substep(env, ego, action)
                 pos = t.person.getPosition("ped0") if "ped0" in t.person.getIDList() else None
                 if pos is not None and prev is not None and -2.5 < prev[1] < 3.0:
                     rows.append({"trial": trial, "k": k, "v": v, "front": s_before + 0.5 * lay.ego.length,
@@ -250,10 +258,7 @@ def measure_standing(fronts=FRONTS, trials=(0, 7, 14), log=print) -> list:
                 env.reset(seed=trial, scene=scene)
                 ego, action, sumo_l = env._ego, jnp.zeros(2, jnp.float32), []
                 for _ in range(steps):
-                    ego = env._substep(ego, action)
-                    env.move_ego(ego)
-                    env._give_way(ego)
-                    t.simulationStep()
+                    ego = sumo_substep(env, ego, action)
                     if "ped0" in t.person.getIDList():
                         sumo_l.append(t.person.getPosition("ped0")[1])
                 rows.append({"front": float(front), "trial": trial, "sumo_max_l": float(max(sumo_l)),
