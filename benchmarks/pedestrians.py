@@ -12,13 +12,17 @@ in the persons' way but each other), recording every person's position on every 
 pedestrians of the same scene walk the same 25 s (`jaxocc.sim.actors.walk`, sub-step by
 sub-step, the same far ego). Per person it measures:
 - its lateral place on the crossing (the mean s of its centre while it is on the road, against
-  the JAX path's `crosswalk.s + CROSSING_STRIPE`), and on the footway (its mean l there, against
+  the JAX path's `crosswalk.s + CROSSING_STRIPE`, and against its JAX twin's, which
+  `actors.step_aside` may have moved), and on the footway (its mean l there, against
   the JAX `footway_centre + FOOTWAY_STRIPE`); the stripe = that offset / SUMO's stripe width;
 - when it enters the road (its centre past the near edge) and leaves it (past the far edge),
   against the JAX pedestrian of the same scene, and its speed across the road against its
   sampled speed.
 Each person is put in one of two groups: "alone" where no other person is on the crossing or
-within 3 m of it when it reaches the road, "with others" otherwise.
+within 3 m of it when it reaches the road, "with others" otherwise; a third group, "held up", holds
+those the JAX walk holds up behind a slower one on the footway (`actors.footway_holdups`). Beside
+each entry gap is the gap against the free walk (the JAX path with neither the hold-up nor
+`actors.step_aside`, its closed form t0 + length to the road's edge / speed).
 
 Part 2, a person and a vehicle on the crossing: --trials runs of one lone person (speed 1.2-1.8
 m/s) and the ego driving through the crossing at a constant speed (2 to 10 m/s), timed so that it
@@ -130,6 +134,12 @@ def measure(n_scenes: int, seed: int, log=print) -> list:
                     sumo[k, int(pid[3:])] = t.person.getPosition(pid)
             jx = np.asarray(jax_walk(scene))
             t0 = np.asarray(scene.peds.t0)
+            holdup = np.asarray(actors.footway_holdups(scene.peds)[1])
+            # The free walk's entry (no hold-up, no step aside, nobody in the way): t0 + the path's
+            # length to the road's edge on the JAX stripe / speed.
+            wp = np.asarray(scene.peds.waypoints.at[:, 2:, 0].set(lone_s))
+            to_edge = np.linalg.norm(wp[:, 1] - wp[:, 0], axis=1) + np.linalg.norm(wp[:, 2] - wp[:, 1], axis=1)
+            free_enter = t0 + to_edge / np.asarray(scene.peds.speed)
             for i in range(n):
                 # The JAX track from the pedestrian's t0 on (its position before is its start).
                 jtrack = jx[:, i].copy()
@@ -137,16 +147,20 @@ def measure(n_scenes: int, seed: int, log=print) -> list:
                 s_, j_ = crossings(sumo[:, i], lay, dt), crossings(jtrack, lay, dt)
                 entry_k = None if s_["enter"] is None else min(int(s_["enter"] / dt), steps - 1)
                 speed = float(scene.peds.speed[i])
-                row = {"scene": sc, "ped": i, "t0": float(t0[i]), "speed": speed,
+                row = {"scene": sc, "ped": i, "t0": float(t0[i]), "speed": speed, "holdup": float(holdup[i]),
                        "others": None if entry_k is None else company(sumo, i, entry_k, lay),
                        "sumo": s_, "jax": j_}
                 if s_["cross_s"] is not None:
                     row["crossing_offset"] = s_["cross_s"] - lone_s
+                    if j_["cross_s"] is not None:
+                        row["crossing_vs_jax"] = s_["cross_s"] - j_["cross_s"]
                 if s_["footway_l"] is not None:
                     row["footway_offset"] = s_["footway_l"] - lone_l
                 for name in ("enter", "leave"):
                     if s_[name] is not None and j_[name] is not None:
                         row[f"{name}_gap"] = s_[name] - j_[name]
+                if s_["enter"] is not None:
+                    row["enter_gap_free_walk"] = s_["enter"] - float(free_enter[i])
                 if s_["enter"] is not None and s_["leave"] is not None:
                     row["cross_speed_ratio"] = (lay.road.left_edge - lay.road.right_edge) / (
                         s_["leave"] - s_["enter"]) / speed
@@ -167,7 +181,10 @@ def vehicle_trial(env, trial: int):
     speed = 1.2 + 0.6 * ((trial * 7) % 10) / 10
     peds = base.peds.replace(t0=jnp.asarray([0.0] + [1e6] * (lay.pedestrians.count - 1), jnp.float32),
                              speed=jnp.full((lay.pedestrians.count,), speed, jnp.float32),
-                             waypoints=base.peds.waypoints.at[0, 0, 0].set(lay.crosswalk.s - actors.FOOTWAY_CORNER - 1.0))
+                             # the lone person's own path: the footway 1 m before its corner, the JAX stripe
+                             # (the scene's draw may have stepped it aside, `actors.step_aside`)
+                             waypoints=base.peds.waypoints.at[0, 0, 0].set(lay.crosswalk.s - actors.FOOTWAY_CORNER - 1.0)
+                             .at[:, 2:, 0].set(lay.crosswalk.s + actors.CROSSING_STRIPE))
     t_ped = 7.5 / speed + (trial // len(SPEEDS)) % 40 * 0.12 - 2.5  # s: from 2.5 s early to 2.3 s late
     s0 = lay.crosswalk.s - 0.5 * lay.crosswalk.width - 0.5 * lay.ego.length - v * t_ped
     return base.replace(peds=peds, ego=base.ego.replace(s=jnp.float32(s0), l=jnp.float32(0.0), v=jnp.float32(v))), v
@@ -192,17 +209,6 @@ def jax_vehicle_tracks(params, scene, v, steps: int, crossing_rule: bool = True)
     return jax.lax.scan(body, (scene.ego, scene.peds), jnp.arange(steps, dtype=jnp.float32))[1]
 
 
-def sumo_substep(env, ego, action):
-    """One 0.1 s SUMO step of `env` (a SumoEnv) with the ego driven towards `action` as
-    `SumoEnv.step` drives it (its sub-step, placed by moveToXY, persons held by the 0.5 m rule);
-    returns the ego after it."""
-    ego = env._substep(ego, action)
-    env.move_ego(ego)
-    env._give_way(ego)
-    env.traci.simulationStep()
-    return ego
-
-
 def measure_vehicle(trials, log=print) -> list:
     """Part 2's sub-step rows of the trials `trials` (an int n: trials 0..n-1; or their indices)."""
     from sumo_bridge import SumoEnv
@@ -223,7 +229,7 @@ def measure_vehicle(trials, log=print) -> list:
             ego, action, prev = env._ego, jnp.asarray([v, 0.0], jnp.float32), None
             for k in range(steps):
                 s_before = float(ego.s)
-                ego = sumo_substep(env, ego, action)
+                ego = env.advance(ego, action)
                 pos = t.person.getPosition("ped0") if "ped0" in t.person.getIDList() else None
                 if pos is not None and prev is not None and -2.5 < prev[1] < 3.0:
                     rows.append({"trial": trial, "k": k, "v": v, "front": s_before + 0.5 * lay.ego.length,
@@ -258,7 +264,7 @@ def measure_standing(fronts=FRONTS, trials=(0, 7, 14), log=print) -> list:
                 env.reset(seed=trial, scene=scene)
                 ego, action, sumo_l = env._ego, jnp.zeros(2, jnp.float32), []
                 for _ in range(steps):
-                    ego = sumo_substep(env, ego, action)
+                    ego = env.advance(ego, action)
                     if "ped0" in t.person.getIDList():
                         sumo_l.append(t.person.getPosition("ped0")[1])
                 rows.append({"front": float(front), "trial": trial, "sumo_max_l": float(max(sumo_l)),
@@ -318,16 +324,20 @@ def _stats(values) -> dict:
 def summarise(rows: list) -> dict:
     out = {}
     groups = {"all": rows, "alone": [r for r in rows if r["others"] == 0],
-              "with others": [r for r in rows if r["others"]]}
+              "with others": [r for r in rows if r["others"]],
+              "held up": [r for r in rows if r.get("holdup")]}
     for g, rs in groups.items():
         stripes = [int(round(r["crossing_offset"] / STRIPE_WIDTH)) for r in rs if "crossing_offset" in r]
         foot = [int(round(r["footway_offset"] / STRIPE_WIDTH)) for r in rs if "footway_offset" in r]
         out[g] = {"persons": len(rs),
                   "crossing_offset": _stats(r.get("crossing_offset") for r in rs),
                   "crossing_stripes": {str(k): stripes.count(k) for k in sorted(set(stripes))},
+                  "crossing_vs_jax": _stats(r.get("crossing_vs_jax") for r in rs),
                   "footway_offset": _stats(r.get("footway_offset") for r in rs),
                   "footway_stripes": {str(k): foot.count(k) for k in sorted(set(foot))},
                   "enter_gap": _stats(r.get("enter_gap") for r in rs),
+                  # against the free walk: the JAX path without `footway_holdups` and `step_aside`
+                  "enter_gap_free_walk": _stats(r.get("enter_gap_free_walk") for r in rs),
                   "leave_gap": _stats(r.get("leave_gap") for r in rs),
                   "cross_speed_ratio": _stats(r.get("cross_speed_ratio") for r in rs)}
     return out
@@ -337,11 +347,15 @@ def table(summary: dict) -> str:
     def f(s):
         return "-" if not s.get("n") else f"{s['mean']:+.3f} +- {s['sd']:.3f} [{s['p05']:+.2f}, {s['p95']:+.2f}]"
 
-    lines = ["| group | persons | crossing offset (m) | crossing stripes | footway offset (m) | footway stripes | "
-             "entry gap SUMO - JAX (s) | exit gap (s) | speed across / sampled |", "|---" * 9 + "|"]
+    lines = ["| group | persons | crossing offset (m) | crossing stripes | SUMO - JAX s on the crossing (m) | "
+             "footway offset (m) | footway stripes | "
+             "entry gap SUMO - JAX (s) | against the free walk (s) | exit gap (s) | speed across / sampled |",
+             "|---" * 11 + "|"]
     for g, s in summary.items():
         lines.append(f"| {g} | {s['persons']} | {f(s['crossing_offset'])} | {s['crossing_stripes']} | "
+                     f"{f(s['crossing_vs_jax'])} | "
                      f"{f(s['footway_offset'])} | {s['footway_stripes']} | {f(s['enter_gap'])} | "
+                     f"{f(s['enter_gap_free_walk'])} | "
                      f"{f(s['leave_gap'])} | {f(s['cross_speed_ratio'])} |")
     return "\n".join(lines)
 

@@ -77,9 +77,11 @@ def run_facts(run: pathlib.Path) -> dict:
         if row.get("seed", 0) == 0 and row.get("env_steps_per_s"):
             elapsed += cfg.steps_per_chunk / row["env_steps_per_s"]
             seconds[row["env_steps"]] = elapsed
+    # The run's other settings (not the ratio's), so that a variant is its own curve.
+    variant = ", ".join(f"{k}={v}" for k, v in sorted(dict(cfg.settings).items()) if k != "updates_per_step")
     return {"agent": cfg.agent, "scene": cfg.scenario, "seed": cfg.seed, "num_envs": loop.num_envs,
             "updates_per_step": loop.updates_per_step, "ratio": loop.updates_per_step / loop.num_envs,
-            "learning_starts": loop.learning_starts, "seconds": seconds}
+            "learning_starts": loop.learning_starts, "seconds": seconds, "variant": variant}
 
 
 def updates_at(facts: dict, env_steps: int) -> int:
@@ -130,13 +132,13 @@ def evaluate_runs(runs: dict, out: pathlib.Path, eval_steps: int, seed: int, com
                 summary = evaluate(str(policy), facts["scene"], steps=eval_steps, seed=seed,
                                    num_envs=min(DEFAULT_ENVS, max(1, eval_steps // limit)))["summary"]
                 point = {"policy": str(policy), "digest": digest, "run": str(run),
-                         **{k: facts[k] for k in ("agent", "scene", "ratio", "updates_per_step", "num_envs")},
+                         **{k: facts[k] for k in ("agent", "scene", "ratio", "updates_per_step", "num_envs", "variant")},
                          "seed": facts["seed"] + index, "env_steps": env_steps,
                          "updates": updates_at(facts, env_steps), "train_seconds": facts["seconds"].get(env_steps),
                          "eval_steps": eval_steps, "eval_seed": seed,
                          "collision_pct": summary["collision_pct"], "r_bar": summary["r_bar"],
                          "v_bar": summary["v_bar"]}
-                print(f"{facts['scene']:<19} {facts['agent']:<12} ratio 1/{1 / facts['ratio']:g} seed {point['seed']} "
+                print(f"{facts['scene']:<19} {facts['agent']:<12} ratio 1/{1 / facts['ratio']:g}{curve_name(point)} seed {point['seed']} "
                       f"{env_steps:>7} env steps: {point['collision_pct']:5.1f}% collisions, r_bar {point['r_bar']:7.1f}",
                       flush=True)
             points.append(point)
@@ -144,22 +146,28 @@ def evaluate_runs(runs: dict, out: pathlib.Path, eval_steps: int, seed: int, com
     return {"command": command, "points": points}
 
 
+def curve_name(point: dict) -> str:
+    """"" for a run at the defaults but its ratio, else " (SETTINGS)": the run's other settings."""
+    return f" ({point['variant']})" if point.get("variant") else ""
+
+
 def figure(curves: dict, path: pathlib.Path) -> None:
-    """Per (scene, agent): collision % and r_bar against env steps, and final collision % against updates."""
+    """Per (scene, agent): collision % and r_bar against env steps, and final collision % against
+    updates; one curve per ratio and variant (a run's other settings)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     points = curves["points"]
     cells = sorted({(p["scene"], p["agent"]) for p in points})
-    ratios = sorted({p["ratio"] for p in points})  # one colour per ratio in every panel
+    curves_of = sorted({(p["ratio"], p.get("variant", "")) for p in points})  # one colour each, in every panel
     fig, axes = plt.subplots(len(cells), 3, figsize=(13, 3.2 * len(cells)), squeeze=False)
     for row, (scene, agent) in enumerate(cells):
         mine = [p for p in points if (p["scene"], p["agent"]) == (scene, agent)]
         finals = []  # the final snapshots' collision %, of every ratio
-        for ratio in sorted({p["ratio"] for p in mine}):
-            colour = f"C{ratios.index(ratio)}"
-            at = [p for p in mine if p["ratio"] == ratio]
+        for ratio, variant in sorted({(p["ratio"], p.get("variant", "")) for p in mine}):
+            colour = f"C{curves_of.index((ratio, variant)) % 10}"
+            at = [p for p in mine if (p["ratio"], p.get("variant", "")) == (ratio, variant)]
             steps = sorted({p["env_steps"] for p in at})
             for col, key in enumerate(("collision_pct", "r_bar")):
                 ax = axes[row, col]
@@ -167,7 +175,7 @@ def figure(curves: dict, path: pathlib.Path) -> None:
                     xs = [p for p in at if p["seed"] == s]
                     ax.plot([p["env_steps"] for p in xs], [p[key] for p in xs], color=colour, alpha=0.25, lw=0.8)
                 ax.plot(steps, [np.mean([p[key] for p in at if p["env_steps"] == x]) for x in steps], color=colour,
-                        marker="o", ms=3, label=f"1/{1 / ratio:g} update per env step")
+                        marker="o", ms=3, label=f"1/{1 / ratio:g} update per env step{curve_name(at[0])}")
             last = [p for p in at if p["env_steps"] == max(steps)]
             axes[row, 2].scatter([p["updates"] for p in last], [p["collision_pct"] for p in last], color=colour)
             finals += [p["collision_pct"] for p in last]

@@ -355,6 +355,17 @@ class SumoEnv:
     def _sumo_collision(self) -> bool:
         return any(EGO in (c.collider, c.victim) for c in self.traci.simulation.getCollisions())
 
+    def advance(self, ego, action):
+        """One SUMO step (a sub-step of `step`): the ego (a jaxocc EgoState) driven one sub-step
+        towards `action` (clipped, (2,)), placed in SUMO, persons in its way held by the 0.5 m rule,
+        then SUMO's own step; returns the ego after it. `step` is n_substeps of these with the
+        collision checks; benchmarks.pedestrians drives SUMO by it alone."""
+        ego = self._substep(ego, action)
+        self.move_ego(ego)
+        self._give_way(ego)
+        self.traci.simulationStep()
+        return ego
+
     def step(self, action):
         """Advance one step (1 s = n_substeps SUMO steps) under action (v_f m/s, l_f m).
 
@@ -385,10 +396,7 @@ class SumoEnv:
         collision = sumo_collision = False
         try:
             for _ in range(dyn.n_substeps):
-                ego = self._substep(ego, action)
-                self.move_ego(ego)
-                self._give_way(ego)
-                self.traci.simulationStep()
+                ego = self.advance(ego, action)
                 sensed = self._sensed(prev.replace(ego=ego))
                 sumo_collision |= self._sumo_collision()
                 if bool(self._collides(sensed, sensed.ego)):

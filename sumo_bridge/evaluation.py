@@ -12,17 +12,20 @@ reruns the episode. Either way every episode is counted once.
 """
 from __future__ import annotations
 
+import ast
 import collections
 import dataclasses
 import functools
 import hashlib
 import importlib.metadata
+import io
 import json
 import multiprocessing as mp
 import os
 import pathlib
 import re
 import signal
+import tokenize
 import traceback
 from multiprocessing.connection import wait
 from typing import Callable, Iterable
@@ -66,16 +69,55 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def jaxocc_version() -> str:
     """The version in the checkout's pyproject.toml (what the code is, even under an editable
-    install whose metadata is older), else the installed package's."""
+    install whose metadata is older), else the installed package's, else "unknown" (source
+    that is neither a checkout nor installed)."""
     found = re.search(r'^version = "([^"]+)"', (ROOT / "pyproject.toml").read_text(), re.M) \
         if (ROOT / "pyproject.toml").is_file() else None
-    return found.group(1) if found else importlib.metadata.version("jaxocc")
+    if found:
+        return found.group(1)
+    try:
+        return importlib.metadata.version("jaxocc")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def code_of(source: str) -> str:
+    """What a module's source does, without its comments and docstrings: the source with every
+    comment and docstring cut out, trailing blanks and the lines left empty dropped (indentation
+    and everything else kept, as written), so an edit of the words alone keeps a record's
+    fingerprint and the result does not depend on the Python version reading it."""
+    raw = source.encode()
+    starts = [0]
+    for line in source.splitlines(keepends=True):
+        starts.append(starts[-1] + len(line.encode()))
+    lines = source.splitlines(keepends=True)
+
+    def offset(row, col, in_bytes):  # (1-based row, col) -> a byte offset into `raw`
+        return starts[row - 1] + (col if in_bytes else len(lines[row - 1][:col].encode()))
+
+    cuts = [(offset(*t.start, False), offset(*t.end, False))
+            for t in tokenize.generate_tokens(io.StringIO(source).readline) if t.type == tokenize.COMMENT]
+    for node in ast.walk(ast.parse(source)):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            doc = body[0]  # ast's columns are UTF-8 byte offsets
+            cuts.append((offset(doc.lineno, doc.col_offset, True), offset(doc.end_lineno, doc.end_col_offset, True)))
+    kept, at = [], 0
+    for a, b in sorted(cuts):
+        kept.append(raw[at:a])
+        at = max(at, b)
+    kept.append(raw[at:])
+    text = b"".join(kept).decode()
+    return "\n".join(line.rstrip() for line in text.splitlines() if line.strip())
 
 
 @functools.lru_cache(maxsize=None)
 def fingerprint(scene: str, difficulty: int) -> str:
     """What made a record besides its policy file, as 16 hex digits of a SHA-256: the jaxocc
-    version, the source of the simulator, the agents and the SUMO harness (`FINGERPRINTED`), the
+    version, the code of the simulator, the agents and the SUMO harness (`FINGERPRINTED`, each
+    module's `code_of`: comments and docstrings do not count), the
     scene's EnvParams at `difficulty` (layout, grid, dynamics, rules) and the SUMO version
     (the eclipse-sumo and libsumo packages). A change of any of them gives new episodes."""
     h = hashlib.sha256()
@@ -88,7 +130,7 @@ def fingerprint(scene: str, difficulty: int) -> str:
         h.update(f"{dist}=={version}\n".encode())
     for folder in FINGERPRINTED:
         for path in sorted((ROOT / folder).rglob("*.py")):
-            h.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+            h.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + code_of(path.read_text()).encode() + b"\0")
     params = make(scene).make_params(difficulty=difficulty)
     h.update(repr(jax.tree.map(np.asarray, params)).encode())
     return h.hexdigest()[:16]

@@ -33,8 +33,13 @@ def test_pedestrians_cross_the_road():
     mid, _ = jax.vmap(actors.pedestrian_positions, in_axes=(0, None))(jax.vmap(_walked, in_axes=(0, None))(peds, 8.0), 8.0)
     on_road = (np.asarray(mid[..., 1]) > lay.road.right_edge) & (np.asarray(mid[..., 1]) < lay.road.left_edge)
     assert 0.05 < on_road.mean() < 0.95  # some are on the road at t = 8 s, not all
-    # Walking in sub-steps is the closed form speed * (t - t0) along the path when nobody waits.
-    u = np.clip(np.asarray(peds.speed) * (8.0 - np.asarray(peds.t0)), 0.0, None)
+    # Walking in sub-steps is the closed form speed * (t - t0 - the time held up on the footway)
+    # along the path when no vehicle is in the way.
+    hold_start, hold = (np.asarray(x) for x in jax.vmap(actors.footway_holdups)(peds))
+    t0 = np.asarray(peds.t0)
+    held = np.clip(np.minimum(8.0, hold_start + hold) - np.maximum(t0, hold_start), 0.0, None)
+    assert 0 < (held > 0).sum() < held.size  # some are held up by 8 s, not all
+    u = np.asarray(peds.speed) * (np.clip(8.0 - t0, 0.0, None) - held)
     closed = jax.vmap(actors.position_along)(peds, jnp.asarray(u, jnp.float32))
     np.testing.assert_allclose(np.asarray(mid), np.asarray(closed), atol=1e-3)
 

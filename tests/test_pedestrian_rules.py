@@ -71,6 +71,49 @@ def test_a_slow_or_standing_vehicle_near_the_stripe_keeps_a_pedestrian_off_the_r
     assert _after(ENTRY - 0.05, 75.80 + 4.5, 0.0) == pytest.approx(ENTRY + 0.10)
 
 
+def _footway(starts, t0, speeds):
+    n = len(starts)
+    wp = jnp.array([[[x, -7.69], list(CORNER), [STRIPE, LAY.road.right_edge], [STRIPE, 8.25]] for x in starts])
+    return actors.Pedestrians(waypoints=wp, t0=jnp.array(t0, jnp.float32), speed=jnp.array(speeds, jnp.float32),
+                              walked=jnp.zeros(n))
+
+
+def test_a_fast_pedestrian_that_catches_a_slow_one_soon_after_it_appears_is_held_up():
+    # Fast one from 67 m at t0 = 0, 2 m/s; slow one from 70 m at t0 = 1 s, 1 m/s: 67 + 2t = 70 + (t - 1)
+    # at t = 2 s, at 71 m (before the slow one's corner, 73.5 m, at t = 4.5 s), 1 s after both are there.
+    start, hold = actors.footway_holdups(_footway([67.0, 70.0], [0.0, 1.0], [2.0, 1.0]))
+    assert float(start[0]) == pytest.approx(2.0) and float(hold[0]) == pytest.approx(actors.HOLDUP_TIME)
+    assert float(hold[1]) == 0.0  # the slow one is never held
+    # Both there from t = 0, the catch at t = 6 s (60 + 2t = 66 + t, at 72 m): seen coming, passed.
+    assert float(actors.footway_holdups(_footway([60.0, 66.0], [0.0, 0.0], [2.0, 1.0]))[1][0]) == 0.0
+    # A catch after the slow one's corner (66 + 2t = 70 + t at t = 4 s, its corner at 3.5 s): none.
+    assert float(actors.footway_holdups(_footway([66.0, 70.0], [0.0, 0.0], [2.0, 1.0]))[1][0]) == 0.0
+    # The held one crosses a stripe nearer the crosswalk's centre line, the other where it was.
+    aside = actors.step_aside(_footway([67.0, 70.0], [0.0, 1.0], [2.0, 1.0]))
+    np.testing.assert_allclose(np.asarray(aside.waypoints[:, 2:, 0]),
+                               [[STRIPE - actors.STRIPE_WIDTH] * 2, [STRIPE] * 2], atol=1e-5)
+    # The walk: held from t = 2 s for HOLDUP_TIME, so by t = 3 s it has walked 2 (3 - HOLDUP_TIME) m.
+    peds = _footway([67.0, 70.0], [0.0, 1.0], [2.0, 1.0])
+    for k in range(30):
+        peds = actors.walk(peds, 0.1 * k, 0.1 * (k + 1), FAR, LAY)
+    assert float(peds.walked[0]) == pytest.approx(2.0 * (3.0 - actors.HOLDUP_TIME), abs=1e-4)
+    assert float(peds.walked[1]) == pytest.approx(2.0, abs=1e-4)
+
+
+def test_the_hold_up_has_the_walk_s_gradient():
+    # The slow one appears at 1.07 s, caught at t = 1.93 s, held to 2.63 s (both inside sub-steps).
+    # By t = 3 s the fast one has walked v0 (3 - HOLDUP_TIME) (its hold over): d/dv0 = 3 -
+    # HOLDUP_TIME, d/dv1 = 0 (where it was caught moves, not how long it stood).
+    def walked_at_3(speeds):
+        peds = _footway([67.0, 70.0], [0.0, 1.07], [2.0, 1.0]).replace(speed=speeds)
+        for k in range(30):
+            peds = actors.walk(peds, 0.1 * k, 0.1 * (k + 1), FAR, LAY)
+        return peds.walked[0]
+
+    grad = np.asarray(jax.grad(walked_at_3)(jnp.array([2.0, 1.0])))
+    np.testing.assert_allclose(grad, [3.0 - actors.HOLDUP_TIME, 0.0], atol=1e-4)
+
+
 def test_the_env_holds_a_pedestrian_on_the_crossing_while_the_ego_drives_through():
     env = make("pedestrian_crossing")
     params = env.make_params(difficulty=5)
@@ -90,7 +133,8 @@ def test_the_variety_is_off_by_default_and_bit_for_bit_the_old_scene():
     env = make("pedestrian_crossing")
     keys = jax.random.split(jax.random.PRNGKey(2), 64)
     plain = jax.vmap(lambda k: env.initial_state(k, env.make_params(difficulty=5)))(keys)
-    peds = jax.vmap(lambda k: actors.sample_pedestrians(jax.random.split(k, 3)[1], LAY, 5))(keys)
+    # The scene's own draw, with those held up on the footway a stripe nearer (`step_aside`).
+    peds = jax.vmap(lambda k: actors.step_aside(actors.sample_pedestrians(jax.random.split(k, 3)[1], LAY, 5)))(keys)
     np.testing.assert_array_equal(np.asarray(plain.peds.t0), np.asarray(peds.t0))
     np.testing.assert_array_equal(np.asarray(plain.peds.waypoints), np.asarray(peds.waypoints))
 
@@ -106,8 +150,15 @@ def test_the_training_params_vary_the_pedestrians_within_the_measured_range():
     moved = np.asarray(plain.t0) > -lo  # not clipped at t0 = 0
     assert (dt[moved] >= lo - 1e-5).all() and (dt <= hi + 1e-5).all()
     assert dt[moved].mean() == pytest.approx(0.5 * (lo + hi), abs=0.03)
-    shift = np.asarray(varied.waypoints[..., 2:, 0] - plain.waypoints[..., 2:, 0])
-    np.testing.assert_allclose(np.unique(shift), [-actors.STRIPE_WIDTH, 0.0], atol=1e-4)
+    # The variety's own stripe shift: each scene's waypoints less its `step_aside` (held up by the
+    # pedestrians' own t0, so the jitter can change who is held up).
+    def aside(peds):
+        held = np.asarray(jax.vmap(actors.footway_holdups)(peds)[1]) > 0
+        return np.where(held, -actors.STRIPE_WIDTH, 0.0)[..., None]
+
+    shift = ((np.asarray(varied.waypoints[..., 2:, 0]) - aside(varied))
+             - (np.asarray(plain.waypoints[..., 2:, 0]) - aside(plain)))
+    np.testing.assert_allclose(np.unique(np.round(shift, 4)), [-actors.STRIPE_WIDTH, 0.0], atol=1e-4)
     assert (shift[..., 0] == shift[..., 1]).all()  # the entry and the far end move together
     assert (shift[..., 0] != 0).mean() == pytest.approx(TRAINING_VARIETY["ped_stripe_prob"], abs=0.04)
     np.testing.assert_array_equal(np.asarray(varied.speed), np.asarray(plain.speed))
@@ -154,6 +205,24 @@ def test_a_standing_ego_keeps_sumo_s_person_off_the_road_as_the_jax_one():
         if not crosses:
             assert r["sumo_max_l"] == pytest.approx(LAY.road.right_edge, abs=0.1)
             assert r["jax_max_l"] == pytest.approx(LAY.road.right_edge, abs=0.1)
+
+
+@pytest.mark.slow
+def test_the_footway_hold_ups_follow_sumo_s_persons():
+    """Real SUMO: 80 random crossing scenes with no vehicle in the persons' way (part 1 of
+    benchmarks.pedestrians): the persons the JAX walk holds up on the footway reach the road about
+    when SUMO's do, and SUMO's are late against the free walk (no hold-up, no step aside), so the
+    rule is needed (2026-12-21, 200 scenes: +0.05 s from the JAX walk, +0.62 s from the free walk)."""
+    from benchmarks import pedestrians
+
+    rows = pedestrians.measure(80, seed=0, log=lambda *_: None)
+    held = [r for r in rows if r["holdup"] and r.get("enter_gap") is not None]
+    assert len(held) >= 8
+    with_rule = np.mean([r["enter_gap"] for r in held])
+    free_walk = np.mean([r["enter_gap_free_walk"] for r in held])
+    assert abs(with_rule) < 0.25 and free_walk > 0.4, (with_rule, free_walk)
+    others = [r["enter_gap_free_walk"] for r in rows if not r["holdup"] and r.get("enter_gap_free_walk") is not None]
+    assert abs(np.mean(others)) < 0.15  # the free walk is the JAX walk of everyone else
 
 
 def test_the_measurement_reads_a_track_by_hand():

@@ -114,6 +114,13 @@ def test_the_fingerprint_changes_with_the_layout_params_code_and_version(tmp_pat
     evaluation.fingerprint.cache_clear()
     try:
         assert evaluation.fingerprint("pedestrian_crossing", 5) == crossing  # the same code and version
+        # Words alone (a comment, a docstring) are not code: the same fingerprint.
+        actors = tmp_path / "jaxocc/sim/actors.py"
+        text = actors.read_text()
+        actors.write_text(text.replace('"""', '"""Reworded. ', 1).replace("\nRUN_OUT", "\n# a new comment\nRUN_OUT", 1))
+        assert actors.read_text() != text
+        evaluation.fingerprint.cache_clear()
+        assert evaluation.fingerprint("pedestrian_crossing", 5) == crossing
         scenes = tmp_path / "jaxocc/sim/scenes.py"
         scenes.write_text(scenes.read_text() + "\nN_PEDESTRIANS_EDITED = 1\n")
         evaluation.fingerprint.cache_clear()
@@ -129,6 +136,29 @@ def test_the_fingerprint_changes_with_the_layout_params_code_and_version(tmp_pat
         monkeypatch.undo()
         evaluation.fingerprint.cache_clear()
     assert evaluation.fingerprint("pedestrian_crossing", 5) == crossing
+
+
+def test_code_of_cuts_comments_and_docstrings_and_keeps_the_code():
+    src = ('"""Module doc, \u00b1 1 m."""\nimport x  # a comment\n\n\ndef f(a):\n    """Doc\n    \u00e9 more."""\n'
+           '    s = "# not a comment"\n    if a:\n        return 1  # c\n    return f"{a}#"\n')
+    assert evaluation.code_of(src) == ('import x\ndef f(a):\n    s = "# not a comment"\n    if a:\n        return 1\n'
+                                       '    return f"{a}#"')
+    reworded = src.replace("Doc", "Reworded, longer doc").replace("# a comment", "# another")
+    assert evaluation.code_of(reworded) == evaluation.code_of(src)
+    assert evaluation.code_of(src.replace("return 1", "return 2")) != evaluation.code_of(src)
+    # indentation is code: moving a statement out of its block changes it
+    moved = src.replace("    if a:\n        return 1  # c\n", "    if a:\n        pass\n    return 1\n")
+    assert evaluation.code_of(moved) != evaluation.code_of(src)
+
+
+def test_the_version_is_unknown_outside_a_checkout_and_an_install(tmp_path, monkeypatch):
+    monkeypatch.setattr(evaluation, "ROOT", tmp_path)  # no pyproject.toml
+
+    def not_installed(name):
+        raise evaluation.importlib.metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(evaluation.importlib.metadata, "version", not_installed)
+    assert evaluation.jaxocc_version() == "unknown"
 
 
 def _table(cells):

@@ -101,6 +101,10 @@ BAD_SETTINGS = [
     ("cqr-dqn-pi", "value=best", "valid values"),
     ("cqr-sac-pi", "pi_action=mode", "valid: sampled, mean"),
     ("sac", "eps_start=0.5", "eps_start: not sac-family settings"),
+    ("sac", "v_f_max=-3", "v_f_max must be 0 (the scene's own v_f box) or a speed in (0, 15] m/s"),
+    ("sac", "v_f_max=nan", "the pedestrian_crossing box's own top (its speed limit + 5), got nan"),
+    ("sac", "v_f_max=15.5", "or a speed in (0, 15] m/s"),
+    ("dqn", "v_f_max=8", "v_f_max sets the top of the SAC family's v_f box; dqn acts on the DQN family's grid"),
 ]
 
 
@@ -110,6 +114,18 @@ def test_every_setting_is_range_checked_before_any_work(tmp_path, capsys, agent,
     out = tmp_path / "run"
     err = refused(cli.main, ["--agent", agent, "--set", setting, *extra, "--out", str(out), "--no-progress"], capsys)
     assert message in err and not out.exists()
+
+
+def test_v_f_max_sets_the_top_of_the_training_v_f_box_and_only_for_a_scene(tmp_path, capsys):
+    cfg = RunConfig(agent="qr-sac", scenario="curved_road", settings=(("v_f_max", 14.0),))
+    r = run.Run(cfg)
+    assert tuple(map(float, r.env_params.dynamics.v_f_range)) == (-6.0, 14.0)
+    assert float(r.agent.high[0]) == 14.0 and float(r.agent.low[0]) == -6.0
+    default = run.Run(RunConfig(agent="qr-sac", scenario="curved_road")).env_params.dynamics.v_f_range
+    assert float(default[1]) == 17.0 + 5.0  # 0, the default: the scene's own box
+    err = refused(cli.main, ["--agent", "sac", "--env", "gymnax:Pendulum-v1", "--set", "v_f_max=3", "--out",
+                             str(tmp_path / "run"), "--no-progress"], capsys)
+    assert "v_f_max set a driving scene's params; gymnax:Pendulum-v1 is a gymnax task: leave it out" in err
 
 
 def test_every_config_field_has_a_range():

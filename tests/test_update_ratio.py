@@ -78,3 +78,15 @@ def test_run_config_round_trips_through_json():
     assert training.RunConfig.from_json(json.loads(json.dumps(cfg.to_json()))) == cfg
     with pytest.raises(ValueError, match="unknown fields"):
         training.RunConfig.from_json({"agent": "sac", "colour": 3})
+
+
+def test_a_run_s_other_settings_make_its_own_curve(tmp_path):
+    """run_facts names a run's settings other than the ratio (its variant); the curve's label says it."""
+    for name, settings in (("plain", (("updates_per_step", 4),)), ("box", (("updates_per_step", 4), ("v_f_max", 17.0)))):
+        (tmp_path / name).mkdir()
+        cfg = training.RunConfig(agent="qr-sac", scenario="curved_road", settings=settings)
+        (tmp_path / name / "run.json").write_text(json.dumps({"config": cfg.to_json()}))
+    plain, box = update_ratio.run_facts(tmp_path / "plain"), update_ratio.run_facts(tmp_path / "box")
+    assert plain["variant"] == "" and box["variant"] == "v_f_max=17.0"
+    assert plain["ratio"] == box["ratio"] == 0.25
+    assert update_ratio.curve_name(box) == " (v_f_max=17.0)" and update_ratio.curve_name(plain) == ""

@@ -16,8 +16,11 @@ behind the van does not see them, and they do not look. Once it is on the crossi
 they stop for it as SUMO's persons do (`crossing_blocked`, measured in SUMO: those on the ego
 lane's part of the crossing stand, those before it wait at the road's edge, until its rear has
 passed their stripe), and do not step onto the road in front of one whose front is near their
-stripe, however slow (`entry_blocked`). For training, `vary_pedestrians` adds a variety about this walk (a start
-time jitter, another stripe), domain randomisation with the range SUMO's persons show.
+stripe, however slow (`entry_blocked`). Among themselves, as SUMO's persons do, one that catches up
+with a slower one on the footway soon after that one appeared stands behind it for a moment
+(`footway_holdups`), and then crosses beside it, a stripe nearer the crosswalk's centre line
+(`step_aside`). For training, `vary_pedestrians` adds a variety about this walk (a start time
+jitter, another stripe), domain randomisation with the range SUMO's persons show.
 
 The curve's jam car stands in the ego lane until its jam clears at `clear_time`, then drives off
 along the lane at `accel` up to `cruise_speed`: its position is a closed form of time
@@ -38,12 +41,16 @@ FOOTWAY_CORNER = 1.5  # m before the crosswalk's centre line where the footway t
 FOOTWAY_STRIPE = -0.69  # m from the footway's centre line (l) of the stripe SUMO walks a lone person on
 CROSSING_STRIPE = 1.04  # m past the crosswalk's centre line (s) of the stripe a lone person crosses on
 # SUMO's persons stop for a vehicle on the crossing's junction (`crossing_blocked`), measured in our
-# network (python -m benchmarks.pedestrians, its part 2, docs/sumo.md):
+# network (python -m benchmarks.pedestrians, its part 2, docs/pedestrians.md):
 JUNCTION_MARGIN = 1.05  # m: netconvert's junction reaches this far past each side of the crosswalk
 SUMO_DECEL = 4.5  # m/s^2: the ego's braking in SUMO's eyes (its vType's default decel)
 BLOCK_AHEAD = -0.25  # m: a vehicle's braking front past (stripe + this) blocks a person on it
 ENTRY_AHEAD = 0.915  # m: a vehicle's front this close before a person's stripe keeps it off the road
 STRIPE_WIDTH = 0.64  # m: SUMO's striping model's stripe (--pedestrian.striping.stripe-width default)
+# SUMO's persons hold each other up on the footway (`footway_holdups`), measured in our network
+# (python -m benchmarks.pedestrians, its part 1, docs/pedestrians.md):
+HOLDUP_SEEN = 2.0  # s: a faster person that catches a slower one this soon after both are there is held
+HOLDUP_TIME = 0.70  # s: how long it is held where it catches the slower one
 
 
 @struct.dataclass
@@ -170,6 +177,16 @@ def pedestrian_positions(peds: Pedestrians, t):
     return position_along(peds, peds.walked), t >= peds.t0
 
 
+def _on_junction_before(peds: Pedestrians, front, rear, layout: SceneLayout):
+    """(each pedestrian's stripe s (n,) m, whether the vehicle of front and rear s `front`, `rear`
+    (m) is on the crossing's junction with its rear not yet past the stripe's near side (n,)):
+    where SUMO's crossing rules can hold a person at all."""
+    cw = layout.crosswalk
+    stripe = peds.waypoints[:, 2, 0]  # the crossing leg's s (the road is straight where there is one)
+    on_junction = front > cw.s - 0.5 * cw.width - JUNCTION_MARGIN
+    return stripe, on_junction & (rear < stripe - layout.pedestrians.radius)
+
+
 def crossing_blocked(peds: Pedestrians, front, rear, speed, layout: SceneLayout):
     """(n,) bool: whether each pedestrian is held by SUMO's crossing rule for a vehicle along the
     ego lane whose front and rear are at s `front` and `rear` (m) at speed `speed` (m/s), at the
@@ -179,12 +196,9 @@ def crossing_blocked(peds: Pedestrians, front, rear, speed, layout: SceneLayout)
     SUMO_DECEL)) is past stripe + BLOCK_AHEAD (0.25 m before it), and whose near side (stripe - radius) its rear has not
     yet passed, does not walk while it is on the ego lane's part of the crossing, and walks no
     further than the road's edge before it (`walk`). Pedestrians past the ego lane walk on."""
-    cw = layout.crosswalk
-    stripe = peds.waypoints[:, 2, 0]  # the crossing leg's s (the road is straight where there is one)
-    on_junction = front > cw.s - 0.5 * cw.width - JUNCTION_MARGIN
+    stripe, in_play = _on_junction_before(peds, front, rear, layout)
     braking_front = front + speed * speed / (2.0 * SUMO_DECEL)
-    return (on_junction & (braking_front > stripe + BLOCK_AHEAD)
-            & (rear < stripe - layout.pedestrians.radius))
+    return in_play & (braking_front > stripe + BLOCK_AHEAD)
 
 
 def entry_blocked(peds: Pedestrians, front, rear, layout: SceneLayout):
@@ -195,16 +209,56 @@ def entry_blocked(peds: Pedestrians, front, rear, layout: SceneLayout):
     lone person on the 76.04 m stripe waits at the road's edge for a front at 75.15 m, crosses in
     front of one at 75.10 m). It adds to `crossing_blocked` where the ego is slow (below about
     2.4 m/s, where front + speed^2 / (2 SUMO_DECEL) can still be short of stripe + BLOCK_AHEAD)."""
-    cw = layout.crosswalk
-    stripe = peds.waypoints[:, 2, 0]
-    on_junction = front > cw.s - 0.5 * cw.width - JUNCTION_MARGIN
-    return on_junction & (front > stripe - ENTRY_AHEAD) & (rear < stripe - layout.pedestrians.radius)
+    stripe, in_play = _on_junction_before(peds, front, rear, layout)
+    return in_play & (front > stripe - ENTRY_AHEAD)
+
+
+def footway_holdups(peds: Pedestrians):
+    """(start (n,) s, duration (n,) s) of each pedestrian's hold-up on the footway: where its free
+    walk (from t0 at its speed) catches a slower one ahead of it on the footway, before that one's
+    corner and within HOLDUP_SEEN s of both being there, it stands for HOLDUP_TIME s (the earliest
+    such catch; a duration of 0 where there is none). SUMO's persons do: one that comes up behind
+    another on its stripe soon after that one appears has no time to step to another stripe and
+    waits behind it; one that sees it coming passes on the next stripe (measured in SUMO,
+    `benchmarks.pedestrians` part 1: caught within 2 s, 35 of 800 persons, enter the road 0.62 +-
+    0.30 s after their JAX twins; caught later, 28, 0.25 +- 0.45 s). All footways share one line
+    and its corner, so each walk is a line: at time t a pedestrian is L - speed (t - t0) m before
+    the corner (L: its footway's length)."""
+    n = peds.t0.shape[0]
+    if n == 0:
+        return jnp.zeros((0,)), jnp.zeros((0,))
+    _, lengths, _ = _legs(peds)
+    L, v, t0 = lengths[:, 0], peds.speed, peds.t0
+    # i (rows) catches j (columns) where L_i - v_i (t - t0_i) = L_j - v_j (t - t0_j).
+    dv = v[:, None] - v[None, :]
+    faster = dv > 1e-6
+    t_meet = (L[:, None] - L[None, :] + v[:, None] * t0[:, None] - v[None, :] * t0[None, :]) / jnp.where(faster, dv, 1.0)
+    both = jnp.maximum(t0[:, None], t0[None, :])
+    corner_j = t0 + L / jnp.maximum(v, 1e-6)
+    caught = (faster & (t_meet >= both) & (t_meet <= corner_j[None, :]) & (t_meet - both < HOLDUP_SEEN)
+              & ~jnp.eye(n, dtype=bool))
+    start = jnp.min(jnp.where(caught, t_meet, jnp.inf), axis=1)
+    held = jnp.isfinite(start)
+    return jnp.where(held, start, 0.0), jnp.where(held, HOLDUP_TIME, 0.0)
+
+
+def step_aside(peds: Pedestrians) -> Pedestrians:
+    """The pedestrians with each one that `footway_holdups` holds up crossing one stripe
+    (STRIPE_WIDTH) nearer the crosswalk's centre line: SUMO's persons held up behind another step
+    aside to pass it and cross beside it (measured in SUMO, `benchmarks.pedestrians` part 1: of 35
+    held up, 34 crossed one or two stripes nearer, 0.76 m on average)."""
+    if peds.t0.shape[0] == 0:
+        return peds
+    shift = jnp.where(footway_holdups(peds)[1] > 0, -STRIPE_WIDTH, 0.0)
+    # The crossing's waypoints (the entry and the far end); world x is s on the straight road.
+    return peds.replace(waypoints=peds.waypoints.at[:, 2:, 0].add(shift[:, None]))
 
 
 def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout, crossing_vehicle=None) -> Pedestrians:
     """The pedestrians after walking from time t_from to t_to (s; a sub-step), each at its speed
-    from its t0 on, giving way to the vehicle of footprint `vehicle_box` (5,) as SUMO's persons do
-    to a vehicle on the crossing: a step that would bring a pedestrian closer than wait_margin to
+    from its t0 on (less its hold-up on the footway, `footway_holdups`), giving way to the vehicle
+    of footprint `vehicle_box` (5,) as SUMO's persons do to a vehicle on the crossing: a step that
+    would bring a pedestrian closer than wait_margin to
     it is not taken (it waits there until the vehicle has moved away). A vehicle that arrives while
     a pedestrian is in its path hits it.
 
@@ -215,7 +269,10 @@ def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout, cros
     if layout.pedestrians is None:
         return peds
     rule = layout.pedestrians
-    active = jnp.clip(t_to - jnp.maximum(t_from, peds.t0), 0.0, t_to - t_from)
+    begin = jnp.maximum(t_from, peds.t0)
+    hold_start, hold = footway_holdups(peds)
+    held = jnp.clip(jnp.minimum(t_to, hold_start + hold) - jnp.maximum(begin, hold_start), 0.0, None)
+    active = jnp.clip(t_to - begin, 0.0, t_to - t_from) - jnp.minimum(held, jnp.clip(t_to - begin, 0.0, None))
     _, lengths, starts = _legs(peds)
     step = jnp.minimum(peds.walked + peds.speed * active, lengths.sum(axis=1))
     gap_now = geometry.box_circle_gap(vehicle_box, position_along(peds, peds.walked), rule.radius)

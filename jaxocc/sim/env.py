@@ -216,8 +216,9 @@ class Env(Environment):
             accel=zero,
             t=jnp.zeros((), jnp.int32),
             difficulty=difficulty,
-            peds=actors.vary_pedestrians(jax.random.fold_in(k_ped, 1), actors.sample_pedestrians(k_ped, lay, difficulty),
-                                         lay, params.ped_start_jitter, params.ped_stripe_prob),
+            peds=actors.step_aside(actors.vary_pedestrians(
+                jax.random.fold_in(k_ped, 1), actors.sample_pedestrians(k_ped, lay, difficulty), lay,
+                params.ped_start_jitter, params.ped_stripe_prob)),
             boxes=jnp.stack(boxes) if boxes else jnp.zeros((0, 5)),
             box_on=jnp.stack(box_on) if box_on else jnp.zeros((0,), bool),
             barrier_centre=centre,

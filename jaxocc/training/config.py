@@ -8,12 +8,57 @@ from typing import Any
 
 from jaxocc import agents
 from jaxocc.sim import gymnax_env
+from jaxocc.sim.env import make
 from jaxocc.sim.scenes import SCENES
 from jaxocc.training.loop import LoopConfig, split_settings
 
 # Collection defaults for the driving scenes (see the README's training section for why).
 DRIVING_LOOP = dict(num_envs=16, batch_size=64, buffer_size=50_000, learning_starts=2_000,
                     updates_per_step=1, obs_quantum=1.0 / 200.0, curriculum_period=50_000)
+
+
+# Settings of a driving scene's training params, by name, with their defaults: `v_f_max`, the top
+# of the v_f box in m/s (0: the scene's own, its speed limit + 5; docs/update_budget.md).
+SCENE_SETTINGS = dict(v_f_max=0.0)
+
+
+def split_run_settings(settings: dict):
+    """Split a run's flat settings into (LoopConfig fields, SCENE_SETTINGS fields, the agent's)."""
+    scene = {k: v for k, v in settings.items() if k in SCENE_SETTINGS}
+    loop_fields, agent_fields = split_settings({k: v for k, v in settings.items() if k not in SCENE_SETTINGS})
+    return loop_fields, scene, agent_fields
+
+
+def scene_params(env, params, scene_settings: dict):
+    """A driving scene's training `params` with `scene_settings` (SCENE_SETTINGS fields) applied."""
+    v_f_max = scene_settings.get("v_f_max", SCENE_SETTINGS["v_f_max"])
+    if v_f_max:
+        low = params.dynamics.v_f_range[0]
+        params = params.replace(dynamics=params.dynamics.replace(v_f_range=(low, float(v_f_max))))
+    return env.check_params(params)
+
+
+def check_scene_settings(scene_settings: dict, scenario: str, agent: str) -> None:
+    """Raise ValueError, naming the setting, its range and what to do, unless `scene_settings`
+    fit a run of `agent` on `scenario`: `v_f_max` is a driving scene's, for the SAC family (the
+    DQN family acts on its own grid, `agents.driving_actions`), 0 or in (0, the scene's own top]."""
+    if not scene_settings:
+        return
+    if gymnax_env.is_gymnax(scenario):
+        raise ValueError(f"{', '.join(sorted(scene_settings))} set a driving scene's params; {scenario} is a "
+                         f"gymnax task: leave {'them' if len(scene_settings) > 1 else 'it'} out")
+    v_f_max = scene_settings.get("v_f_max", 0.0)
+    if isinstance(v_f_max, bool) or not isinstance(v_f_max, (int, float)):
+        raise ValueError(f"v_f_max must be a number (m/s), got {v_f_max!r}")
+    if v_f_max == 0.0:
+        return
+    if agents.family(agent) != "sac":
+        raise ValueError(f"v_f_max sets the top of the SAC family's v_f box; {agent} acts on the DQN family's "
+                         "grid of v_f (agents.driving_actions), which it does not change: leave it out")
+    top = float(make(scenario).make_params().dynamics.v_f_range[1])
+    if not 0.0 < v_f_max <= top:
+        raise ValueError(f"v_f_max must be 0 (the scene's own v_f box) or a speed in (0, {top:g}] m/s, the "
+                         f"{scenario} box's own top (its speed limit + 5), got {v_f_max}")
 
 
 def loop_defaults(scenario: str) -> dict:
@@ -55,7 +100,7 @@ class RunConfig:
 
     def loop_config(self) -> LoopConfig:
         """The run's LoopConfig: `loop_defaults` of its scenario with its loop overrides."""
-        return LoopConfig(**{**loop_defaults(self.scenario), **split_settings(dict(self.settings))[0]})
+        return LoopConfig(**{**loop_defaults(self.scenario), **split_run_settings(dict(self.settings))[0]})
 
     @property
     def steps_trained(self) -> int:
@@ -81,7 +126,8 @@ def check_settings(agent: str, settings: dict, scenario: str = "pedestrian_cross
     of LoopConfig and agent config fields, over `loop_defaults(scenario)`) are valid for a run of
     `agent`: the one check of every --set, made before any work (`LoopConfig.validate`,
     `agents.config`)."""
-    loop_fields, agent_fields = split_settings(settings)
+    loop_fields, scene_fields, agent_fields = split_run_settings(settings)
+    check_scene_settings(scene_fields, scenario, agent)
     LoopConfig(**{**loop_defaults(scenario), **loop_fields}).validate()
     agents.config(agent, **agent_fields)
 
@@ -89,6 +135,8 @@ def check_settings(agent: str, settings: dict, scenario: str = "pedestrian_cross
 def default_setting(agent: str, key: str, scenario: str = "pedestrian_crossing"):
     """The value in force for setting `key` when a run of `agent` on `scenario` does not override
     it (None for a name that is no setting)."""
+    if key in SCENE_SETTINGS:
+        return SCENE_SETTINGS[key]
     if key in loop_defaults(scenario):
         return loop_defaults(scenario)[key]
     if key in LoopConfig.__dataclass_fields__:
@@ -101,7 +149,8 @@ def default_setting(agent: str, key: str, scenario: str = "pedestrian_crossing")
 
 def parse_settings(items) -> tuple:
     """KEY=VALUE strings -> ((key, typed value), ...), typed by the field's default."""
-    fields = {**LoopConfig.__dataclass_fields__}
+    fields = {**LoopConfig.__dataclass_fields__,
+              **{k: dataclasses.field(default=v) for k, v in SCENE_SETTINGS.items()}}
     for cls in agents.FAMILIES.values():
         fields.update(cls.__dataclass_fields__)
     out = []

@@ -34,8 +34,8 @@ from jaxocc.files import FolderLock, atomic_write, check_writable
 from jaxocc.sim import gymnax_env
 from jaxocc.sim.env import make
 from jaxocc.training.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
-from jaxocc.training.config import RunConfig
-from jaxocc.training.loop import Loop, split_settings
+from jaxocc.training.config import RunConfig, scene_params, split_run_settings
+from jaxocc.training.loop import Loop
 
 
 class TrainingError(RuntimeError):
@@ -52,7 +52,9 @@ class Run:
         else:
             self.env = make(cfg.scenario)
             self.env_params = self.env.training_params(difficulty=1)  # the pedestrians' variety on
-        _, agent_fields = split_settings(dict(cfg.settings))
+        _, scene_fields, agent_fields = split_run_settings(dict(cfg.settings))
+        if not gymnax_env.is_gymnax(cfg.scenario):
+            self.env_params = scene_params(self.env, self.env_params, scene_fields)
         self.agent = agents.make(cfg.agent, self.env, self.env_params, **agent_fields)
         self.loop = Loop(self.env, self.env_params, self.agent, cfg.loop_config())
         self.obs_shape = self.env.observation_space(self.env_params).shape
