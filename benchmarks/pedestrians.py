@@ -39,8 +39,15 @@ the road; the crosswalk spans 73-77 m, the JAX stripe is at 76.04 m) while a lon
 2's trials 0, 7 and 14 walks to the crossing: how far it gets (its greatest l in 16 s: past 8 m it
 crossed, at -1.75 m it waited at the road's edge), in SUMO and in JAX.
 
-Prints the three tables and writes the summaries, part 1's per-person rows and part 3's rows as
-JSON.
+Part 4, a person waiting at the road's edge for a braking ego: part 2's lone person of trial 0
+and the ego at 10 m/s braking to a stop and moving 0.8 m left from 0.95 s before the person
+reaches the edge, its front then at 65-73 m (BRAKE_OFFSETS, 0.2 m apart), as the aware planner
+does in its episode 112 (`braking_trial`): on every SUMO step on which the person starts at
+the edge, whether it steps onto the road, against the JAX rules' verdict (wait or go) with the
+release margin for a waiting person (`actors.RELEASE_AHEAD`) and without it.
+
+Prints the four tables and writes the summaries, part 1's per-person rows and parts 3's and 4's
+rows as JSON.
 """
 from __future__ import annotations
 
@@ -273,6 +280,85 @@ def measure_standing(fronts=FRONTS, trials=(0, 7, 14), log=print) -> list:
     return rows
 
 
+BRAKE_OFFSETS = tuple(round(-4.0 + 0.2 * i, 1) for i in range(41))  # m: part 4's ego start offsets
+
+
+def braking_trial(env, offset: float):
+    """Part 4's scene: part 2's lone person of trial 0 and the ego at 10 m/s, which from 0.95 s
+    before the person's free walk reaches the road's edge (its front then at 69 m + `offset`)
+    drives as the aware planner does in its episode 112: it brakes (v_f = 0) and moves 0.8 m left
+    for 2 s, then drives off at 15.8 m/s. Returns (scene, the braking time s)."""
+    scene, _ = vehicle_trial(env, 0)
+    legs = actors._legs(scene.peds)[1][0]
+    t_brake = float(scene.peds.t0[0] + (legs[0] + legs[1]) / scene.peds.speed[0]) - 0.95
+    s0 = 69.0 + offset - 0.5 * env.layout.ego.length - 10.0 * t_brake
+    return scene.replace(ego=scene.ego.replace(s=jnp.float32(s0), l=jnp.float32(0.0), v=jnp.float32(10.0))), t_brake
+
+
+def braking_action(t, t_brake):
+    """Part 4's action (v_f m/s, l_f m) at time t (s)."""
+    if t < t_brake:
+        return 10.0, 0.0
+    return (0.0, 0.8) if t < t_brake + 2.0 else (15.8, 0.8)
+
+
+def measure_braking(offsets=BRAKE_OFFSETS, log=print) -> list:
+    """Part 4's rows: every SUMO step on which the lone person of `braking_trial` starts at the
+    road's edge (not held by the harness), the ego before the step, whether SUMO's person stepped
+    onto the road, and whether the JAX rules (`actors.crossing_blocked` with `waiting`, and
+    `actors.entry_blocked`) keep it waiting, with the release margin and without it."""
+    from sumo_bridge import SumoEnv
+
+    rows = []
+    with SumoEnv("pedestrian_crossing", difficulty=5) as env:
+        lay, t = env.layout, env.traci
+        half, edge = 0.5 * lay.ego.length, lay.road.right_edge
+        h = env.params.dynamics.step_seconds / env.params.dynamics.n_substeps
+        for offset in offsets:
+            scene, t_brake = braking_trial(env, offset)
+            person = jax.tree.map(lambda x: x[:1], scene.peds)
+            env.reset(seed=0, scene=scene)
+            ego, prev = env._ego, None
+            for k in range(16 * env.params.dynamics.n_substeps):
+                before = ego
+                ego = env.advance(ego, jnp.asarray(braking_action(k * h, t_brake), jnp.float32))
+                if "ped0" not in t.person.getIDList():
+                    continue
+                l = t.person.getPosition("ped0")[1]
+                if prev is not None and abs(prev - edge) < 0.02 and "ped0" not in env._held:
+                    front, rear, v = before.s + half, before.s - half, before.v
+                    kept_off = actors.entry_blocked(person, front, rear, lay)
+                    waits = actors.crossing_blocked(person, front, rear, v, lay, waiting=jnp.ones(1, bool)) | kept_off
+                    waits_without = actors.crossing_blocked(person, front, rear, v, lay) | kept_off
+                    rows.append({"offset": offset, "k": k, "front": float(front), "rear": float(rear), "v": float(v),
+                                 "went": bool(l > edge + 1e-3), "jax_waits": bool(waits[0]),
+                                 "jax_waits_without_release_margin": bool(waits_without[0])})
+                prev = l
+        log(f"  part 4: {len(rows)} sub-steps at the edge in {len(offsets)} braking trials")
+    return rows
+
+
+def summarise_braking(rows: list) -> dict:
+    """Part 4: how often the JAX rules wait or go as SUMO's person at the road's edge does."""
+    went = np.array([r["went"] for r in rows], bool)
+    out = {"sub_steps": len(rows)}
+    for key in ("jax_waits", "jax_waits_without_release_margin"):
+        waits = np.array([r[key] for r in rows], bool)
+        out[key] = {"agree": float(np.mean(waits != went)) if rows else None,
+                    "sumo_waits_jax_goes": int(np.sum(~went & ~waits)), "sumo_goes_jax_waits": int(np.sum(went & waits))}
+    return out
+
+
+def braking_table(summary: dict) -> str:
+    lines = ["| JAX rules | sub-steps at the edge | agree with SUMO | SUMO waits, JAX goes | SUMO goes, JAX waits |",
+             "|---|---|---|---|---|"]
+    for key, name in (("jax_waits", "with the release margin"), ("jax_waits_without_release_margin", "without it")):
+        s = summary[key]
+        agree = "-" if s["agree"] is None else f"{100 * s['agree']:.1f}%"
+        lines.append(f"| {name} | {summary['sub_steps']} | {agree} | {s['sumo_waits_jax_goes']} | {s['sumo_goes_jax_waits']} |")
+    return "\n".join(lines)
+
+
 def standing_table(rows: list) -> str:
     lines = ["| front (m) | SUMO: greatest l per trial (m) | JAX (m) |", "|---|---|---|"]
     for front in sorted({r["front"] for r in rows}):
@@ -385,10 +471,14 @@ def main(argv=None):
     print(vehicle_table(vsummary))
     standing = measure_standing()
     print(standing_table(standing))
+    braking = measure_braking()
+    bsummary = summarise_braking(braking)
+    print(braking_table(bsummary))
     command = "python -m benchmarks.pedestrians " + " ".join(sys.argv[1:] if argv is None else argv)
     atomic_write(args.out, json.dumps({"command": command, "scenes": args.scenes, "seed": args.seed,
                                        "summary": summary, "vehicle_trials": args.trials,
-                                       "vehicle_summary": vsummary, "standing": standing, "persons": rows},
+                                       "vehicle_summary": vsummary, "standing": standing,
+                                       "braking_summary": bsummary, "braking": braking, "persons": rows},
                                       indent=1))
     print(f"wrote {args.out}")
     return summary, vsummary

@@ -56,6 +56,18 @@ def test_where_a_held_pedestrian_stands():
     assert float(peds.walked[0]) == pytest.approx(ENTRY + 1.15)
 
 
+def test_a_pedestrian_waiting_at_the_edge_goes_only_once_the_braking_front_is_1_m_short():
+    # Front 74.6 m at 3.2 m/s: braking front 74.6 + 3.2^2 / 9 = 75.74 m, short of 76.04 - 0.25 =
+    # 75.79 (an arriving pedestrian walks on; the entry rule needs a front past 75.125), past 76.04
+    # - 1.0 = 75.04 (one already waiting at the edge waits on).
+    assert _after(ENTRY - 0.05, 74.6, 3.2) == pytest.approx(ENTRY + 0.10)
+    assert _after(ENTRY, 74.6, 3.2) == pytest.approx(ENTRY)
+    # Front 74.0 m at 3 m/s: 74.0 + 1.0 = 75.0 < 75.04, so the waiting one goes too.
+    assert _after(ENTRY, 74.0, 3.0) == pytest.approx(ENTRY + 0.15)
+    # Not yet on the junction (front 71.9 m): no rule holds it, however fast the vehicle.
+    assert _after(ENTRY, 71.9, 10.0) == pytest.approx(ENTRY + 0.15)
+
+
 def test_a_slow_or_standing_vehicle_near_the_stripe_keeps_a_pedestrian_off_the_road():
     # Standing, front 75.15 > 76.04 - 0.915 = 75.125 (on the junction, rear 70.65 before 75.74): it
     # waits at the road's edge, also once it stands exactly there; front 75.10 it walks on.
@@ -205,6 +217,23 @@ def test_a_standing_ego_keeps_sumo_s_person_off_the_road_as_the_jax_one():
         if not crosses:
             assert r["sumo_max_l"] == pytest.approx(LAY.road.right_edge, abs=0.1)
             assert r["jax_max_l"] == pytest.approx(LAY.road.right_edge, abs=0.1)
+
+
+@pytest.mark.slow
+def test_a_person_waiting_for_a_braking_ego_waits_in_sumo_and_by_the_jax_rules():
+    """Real SUMO: a lone person reaching the road's edge while the ego brakes to a stop at the
+    crossing (benchmarks.pedestrians part 4, its ego started 2.2-1.8 m short): SUMO's person
+    waits at the edge while the braking front is 0.25-1 m short of its stripe, where the JAX
+    rule without the release margin let it go (20 of 64 sub-steps measured), and the rules with
+    it agree with SUMO's wait or go on nearly every sub-step (61 of 64)."""
+    from benchmarks import pedestrians
+
+    rows = pedestrians.measure_braking(offsets=(-2.2, -2.0, -1.8), log=lambda *_: None)
+    assert len(rows) > 40
+    waits_jax_goes = sum((not r["went"]) and not r["jax_waits"] for r in rows)
+    waits_jax_went_without = sum((not r["went"]) and not r["jax_waits_without_release_margin"] for r in rows)
+    agree = np.mean([r["jax_waits"] != r["went"] for r in rows])
+    assert waits_jax_goes <= 1 and waits_jax_went_without >= 10 and agree >= 0.9, (waits_jax_goes, waits_jax_went_without, agree)
 
 
 @pytest.mark.slow

@@ -45,6 +45,7 @@ CROSSING_STRIPE = 1.04  # m past the crosswalk's centre line (s) of the stripe a
 JUNCTION_MARGIN = 1.05  # m: netconvert's junction reaches this far past each side of the crosswalk
 SUMO_DECEL = 4.5  # m/s^2: the ego's braking in SUMO's eyes (its vType's default decel)
 BLOCK_AHEAD = -0.25  # m: a vehicle's braking front past (stripe + this) blocks a person on it
+RELEASE_AHEAD = -1.0  # m: a person waiting at the road's edge goes once the braking front is short of (stripe + this)
 ENTRY_AHEAD = 0.915  # m: a vehicle's front this close before a person's stripe keeps it off the road
 STRIPE_WIDTH = 0.64  # m: SUMO's striping model's stripe (--pedestrian.striping.stripe-width default)
 # SUMO's persons hold each other up on the footway (`footway_holdups`), measured in our network
@@ -187,7 +188,7 @@ def _on_junction_before(peds: Pedestrians, front, rear, layout: SceneLayout):
     return stripe, on_junction & (rear < stripe - layout.pedestrians.radius)
 
 
-def crossing_blocked(peds: Pedestrians, front, rear, speed, layout: SceneLayout):
+def crossing_blocked(peds: Pedestrians, front, rear, speed, layout: SceneLayout, waiting=None):
     """(n,) bool: whether each pedestrian is held by SUMO's crossing rule for a vehicle along the
     ego lane whose front and rear are at s `front` and `rear` (m) at speed `speed` (m/s), at the
     start of the sub-step (SUMO's persons see the vehicle where it was). Measured in SUMO: once
@@ -195,10 +196,16 @@ def crossing_blocked(peds: Pedestrians, front, rear, speed, layout: SceneLayout)
     JUNCTION_MARGIN), a person whose stripe (s) its braking front (front + speed^2 / (2
     SUMO_DECEL)) is past stripe + BLOCK_AHEAD (0.25 m before it), and whose near side (stripe - radius) its rear has not
     yet passed, does not walk while it is on the ego lane's part of the crossing, and walks no
-    further than the road's edge before it (`walk`). Pedestrians past the ego lane walk on."""
+    further than the road's edge before it (`walk`). Pedestrians past the ego lane walk on.
+
+    `waiting` (n,) bool marks those already waiting at the road's edge: they go only once the
+    braking front is short of stripe + RELEASE_AHEAD (1 m before it), not as soon as it is short
+    of stripe + BLOCK_AHEAD (measured in SUMO with the ego braking to a stop at the crossing:
+    docs/pedestrians.md)."""
     stripe, in_play = _on_junction_before(peds, front, rear, layout)
     braking_front = front + speed * speed / (2.0 * SUMO_DECEL)
-    return in_play & (braking_front > stripe + BLOCK_AHEAD)
+    margin = BLOCK_AHEAD if waiting is None else jnp.where(waiting, RELEASE_AHEAD, BLOCK_AHEAD)
+    return in_play & (braking_front > stripe + margin)
 
 
 def entry_blocked(peds: Pedestrians, front, rear, layout: SceneLayout):
@@ -265,7 +272,7 @@ def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout, cros
     `crossing_vehicle` (front s, rear s, speed) of the same vehicle at t_from, where given (the env
     gives the ego's), adds SUMO's crossing rules: a pedestrian held by `crossing_blocked` on the ego
     lane's part of the crossing stands, and one before the road held by it or by `entry_blocked`
-    walks up to the road's edge."""
+    walks up to the road's edge (where, waiting, it goes by `crossing_blocked`'s release margin)."""
     if layout.pedestrians is None:
         return peds
     rule = layout.pedestrians
@@ -281,9 +288,10 @@ def walk(peds: Pedestrians, t_from, t_to, vehicle_box, layout: SceneLayout, cros
     walked = jnp.where(waits, peds.walked, step)
     if crossing_vehicle is not None and layout.crosswalk is not None:
         front, rear, speed = crossing_vehicle
-        held = crossing_blocked(peds, front, rear, speed, layout)
-        kept_off = held | entry_blocked(peds, front, rear, layout)
         entry = starts[:, 2]  # distance walked where the crossing leg starts (the road's edge)
+        # Waiting at the road's edge (within 0.1 mm: the rule below stops a pedestrian exactly there).
+        held = crossing_blocked(peds, front, rear, speed, layout, waiting=jnp.abs(peds.walked - entry) < 1e-4)
+        kept_off = held | entry_blocked(peds, front, rear, layout)
         lane_end = entry + layout.road.lane_width  # the ego lane's far border along the crossing leg
         before = jnp.minimum(walked, jnp.maximum(entry, peds.walked))  # up to the edge, never back
         in_lane = (peds.walked >= entry) & (peds.walked < lane_end)
