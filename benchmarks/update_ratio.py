@@ -1,6 +1,7 @@
 """How many updates per env step are enough? Greedy learning curves of runs trained at several ratios.
 
     python -m benchmarks.update_ratio RUN_OR_STUDY ... [--eval-steps 5000] [--out benchmarks/results/update_ratio]
+        [--add]
 
 Each argument is a training run's folder, or a folder above some (a study's, `checkpoints/`):
 every folder under it with a run.json is a run. Its points are its snapshots (the deterministic
@@ -11,7 +12,10 @@ evaluation seed --seed, --eval-steps env steps), and the run's update ratio (upd
 step: updates_per_step / num_envs) and compute (updates made, training seconds from its
 metrics.jsonl) are recorded beside it. OUT/curves.json is rewritten after every snapshot, and a
 snapshot already in it (same file digest, same evaluation) is not evaluated again, so a stopped
-call resumes. OUT/update_ratio.png: per scene and agent, the greedy collision rate and r_bar
+call resumes. Without `--add` the file holds this call's runs only; with it, the points of the
+runs this call does not name are kept beside them (the snapshots are not committed, so a run
+trained on another machine stays in the curves only this way), and OUT/curves.json's `commands`
+lists every call whose points it holds. OUT/update_ratio.png: per scene and agent, the greedy collision rate and r_bar
 against env steps, one line per ratio (the mean over seeds, each seed faint), and the final
 collision rate against updates made.
 """
@@ -110,19 +114,24 @@ def points_of(run: pathlib.Path) -> list[tuple[int, int, pathlib.Path]]:
     return sorted((i, steps, p) for (i, steps), p in found.items())
 
 
-def evaluate_runs(runs: dict, out: pathlib.Path, eval_steps: int, seed: int, command: str) -> dict:
+def evaluate_runs(runs: dict, out: pathlib.Path, eval_steps: int, seed: int, command: str, add: bool = False) -> dict:
     """Evaluate every snapshot of `runs` ({run folder: its `run_facts`}) not yet in OUT/curves.json;
-    returns the curves."""
+    returns the curves: these runs' points, after (with `add`) the file's points of other runs."""
     path = out / "curves.json"
-    old = {}
+    old, kept, commands = {}, [], [command]
     if path.exists():
         try:
-            old = {(p["policy"], p["digest"]): p for p in json.loads(path.read_text())["points"]
+            earlier = json.loads(path.read_text())
+            old = {(p["policy"], p["digest"]): p for p in earlier["points"]
                    if p["eval_steps"] == eval_steps and p["eval_seed"] == seed}
+            if add:
+                names = {str(run) for run in runs}
+                kept = [p for p in earlier["points"] if p["run"] not in names]
+                commands = [c for c in earlier.get("commands", [earlier["command"]]) if c != command] + [command]
         except (ValueError, KeyError, TypeError) as e:
             raise RatioError(f"{path} is not an update_ratio results file ({type(e).__name__}: {e}); "
                              "choose another --out") from None
-    points = []
+    points = list(kept)
     for run, facts in runs.items():
         limit = SCENES[facts["scene"]].time_limit
         for index, env_steps, policy in points_of(run):
@@ -142,8 +151,8 @@ def evaluate_runs(runs: dict, out: pathlib.Path, eval_steps: int, seed: int, com
                       f"{env_steps:>7} env steps: {point['collision_pct']:5.1f}% collisions, r_bar {point['r_bar']:7.1f}",
                       flush=True)
             points.append(point)
-            atomic_write(path, json.dumps({"command": command, "points": points}, indent=2))
-    return {"command": command, "points": points}
+            atomic_write(path, json.dumps({"command": command, "commands": commands, "points": points}, indent=2))
+    return {"command": command, "commands": commands, "points": points}
 
 
 def curve_name(point: dict) -> str:
@@ -195,6 +204,8 @@ def main(argv=None) -> int:
     parser.add_argument("--eval-steps", type=int, default=5_000, help="env steps of each snapshot's evaluation")
     parser.add_argument("--seed", type=int, default=4242, help="the evaluation's seed")
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
+    parser.add_argument("--add", action="store_true",
+                        help="keep OUT's points of runs not named here (runs trained on another machine)")
     args = parser.parse_args(argv)
     command = "python -m benchmarks.update_ratio " + " ".join(sys.argv[1:] if argv is None else argv)
     try:
@@ -209,7 +220,7 @@ def main(argv=None) -> int:
                                  f"(its time limit is {SCENES[facts['scene']].time_limit} steps)")
         out = check_writable(args.out)
         with FolderLock(out, command):
-            curves = evaluate_runs(runs, out, args.eval_steps, args.seed, command)
+            curves = evaluate_runs(runs, out, args.eval_steps, args.seed, command, add=args.add)
             figure(curves, out / "update_ratio.png")
     except ValueError as e:  # RatioError, FolderLockedError, a policy file refused
         parser.exit(2, f"error: {e}\n")

@@ -46,6 +46,23 @@ def test_curves_hold_one_point_per_snapshot_with_its_ratio_and_compute_and_resum
     assert json.loads((out / "curves.json").read_text())["points"] == points
 
 
+@pytest.mark.slow
+def test_add_keeps_the_points_of_runs_not_named(runs, tmp_path):
+    """--add keeps OUT's points of other runs (trained elsewhere: their folders gone) and lists both calls."""
+    out = tmp_path / "out"
+    elsewhere = tmp_path / "elsewhere"
+    shutil.copytree(runs / "u1", elsewhere)
+    assert update_ratio.main([str(elsewhere), "--eval-steps", "80", "--out", str(out)]) == 0
+    first = json.loads((out / "curves.json").read_text())["points"]
+    shutil.rmtree(elsewhere)  # the machine that trained it is gone; its points stay only in curves.json
+    assert update_ratio.main([str(runs / "u2"), "--eval-steps", "80", "--out", str(out), "--add"]) == 0
+    curves = json.loads((out / "curves.json").read_text())
+    assert curves["points"][:2] == first and [p["updates_per_step"] for p in curves["points"]] == [1, 1, 2, 2]
+    assert len(curves["commands"]) == 2 and str(elsewhere) in curves["commands"][0]
+    assert update_ratio.main([str(runs / "u2"), "--eval-steps", "80", "--out", str(out)]) == 0  # without: these runs only
+    assert [p["updates_per_step"] for p in json.loads((out / "curves.json").read_text())["points"]] == [2, 2]
+
+
 def test_update_counts_start_at_learning_starts():
     facts = {"learning_starts": 2000, "num_envs": 16, "updates_per_step": 4}
     assert update_ratio.updates_at(facts, 1000) == 0
