@@ -15,9 +15,9 @@ snapshot already in it (same file digest, same evaluation) is not evaluated agai
 call resumes. Without `--add` the file holds this call's runs only; with it, the points of the
 runs this call does not name are kept beside them (the snapshots are not committed, so a run
 trained on another machine stays in the curves only this way), and OUT/curves.json's `commands`
-lists every call whose points it holds. OUT/update_ratio.png: per scene and agent, the greedy collision rate and r_bar
-against env steps, one line per ratio (the mean over seeds, each seed faint), and the final
-collision rate against updates made.
+lists every call whose points it holds. OUT/update_ratio.png: per scene and agent, the greedy
+collision rate and r_bar against env steps, one line per ratio and variant (the mean over its
+runs, each run faint), and each run's last collision rate against the updates it made.
 """
 from __future__ import annotations
 
@@ -161,8 +161,9 @@ def curve_name(point: dict) -> str:
 
 
 def figure(curves: dict, path: pathlib.Path) -> None:
-    """Per (scene, agent): collision % and r_bar against env steps, and final collision % against
-    updates; one curve per ratio and variant (a run's other settings)."""
+    """Per (scene, agent): collision % and r_bar against env steps (one curve per ratio and variant,
+    a run's other settings: the mean over its runs, each run faint), and each run's last snapshot's
+    collision % against its updates."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -180,19 +181,19 @@ def figure(curves: dict, path: pathlib.Path) -> None:
             steps = sorted({p["env_steps"] for p in at})
             for col, key in enumerate(("collision_pct", "r_bar")):
                 ax = axes[row, col]
-                for s in sorted({p["seed"] for p in at}):
-                    xs = [p for p in at if p["seed"] == s]
+                for run in sorted({p["run"] for p in at}):  # each run faint (two runs may share a seed)
+                    xs = sorted((p for p in at if p["run"] == run), key=lambda p: p["env_steps"])
                     ax.plot([p["env_steps"] for p in xs], [p[key] for p in xs], color=colour, alpha=0.25, lw=0.8)
                 ax.plot(steps, [np.mean([p[key] for p in at if p["env_steps"] == x]) for x in steps], color=colour,
                         marker="o", ms=3, label=f"1/{1 / ratio:g} update per env step{curve_name(at[0])}")
-            last = [p for p in at if p["env_steps"] == max(steps)]
+            last = [max((p for p in at if p["run"] == run), key=lambda p: p["env_steps"]) for run in {p["run"] for p in at}]
             axes[row, 2].scatter([p["updates"] for p in last], [p["collision_pct"] for p in last], color=colour)
             finals += [p["collision_pct"] for p in last]
         for col, label in enumerate(("greedy collision %", "greedy r_bar")):
             axes[row, col].set(xlabel="env steps", ylabel=label, title=f"{agent}, {scene}")
         axes[row, 2].set(xlabel="updates made (final snapshot)", ylabel="greedy collision %", xscale="log",
                          ylim=(-2, max(10.0, 1.1 * max(finals))), title="final collision rate against compute")
-        axes[row, 0].legend(fontsize=7)
+        axes[row, 0].legend(fontsize=6, framealpha=0.6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
