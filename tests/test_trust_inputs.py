@@ -105,6 +105,9 @@ BAD_SETTINGS = [
     ("sac", "v_f_max=nan", "the pedestrian_crossing box's own top (its speed limit + 5), got nan"),
     ("sac", "v_f_max=15.5", "or a speed in (0, 15] m/s"),
     ("dqn", "v_f_max=8", "v_f_max sets the top of the SAC family's v_f box; dqn acts on the DQN family's grid"),
+    ("dqn", "start_difficulty=0", "start_difficulty must be an int in 1..5 (the difficulty training starts at"),
+    ("sac", "start_difficulty=6", "start_difficulty must be an int in 1..5"),
+    ("qr-dqn", "start_difficulty=2.5", "--set 'start_difficulty=2.5': start_difficulty takes an int"),
 ]
 
 
@@ -126,6 +129,18 @@ def test_v_f_max_sets_the_top_of_the_training_v_f_box_and_only_for_a_scene(tmp_p
     err = refused(cli.main, ["--agent", "sac", "--env", "gymnax:Pendulum-v1", "--set", "v_f_max=3", "--out",
                              str(tmp_path / "run"), "--no-progress"], capsys)
     assert "v_f_max set a driving scene's params; gymnax:Pendulum-v1 is a gymnax task: leave it out" in err
+
+
+def test_start_difficulty_is_where_the_curriculum_starts_and_only_for_a_scene(tmp_path, capsys):
+    five = run.Run(RunConfig(agent="dqn", scenario="curved_road", settings=(("start_difficulty", 5),)))
+    assert [int(five.loop.params_at(s).difficulty) for s in (0, 60_000, 400_000)] == [5, 5, 5]
+    three = run.Run(RunConfig(agent="dqn", scenario="curved_road", settings=(("start_difficulty", 3),)))
+    assert [int(three.loop.params_at(s).difficulty) for s in (0, 49_999, 50_000, 100_000, 400_000)] == [3, 3, 4, 5, 5]
+    default = run.Run(RunConfig(agent="dqn", scenario="curved_road"))
+    assert [int(default.loop.params_at(s).difficulty) for s in (0, 50_000, 200_000)] == [1, 2, 5]
+    err = refused(cli.main, ["--agent", "dqn", "--env", "gymnax:CartPole-v1", "--set", "start_difficulty=5",
+                             "--out", str(tmp_path / "run"), "--no-progress"], capsys)
+    assert "start_difficulty set a driving scene's params; gymnax:CartPole-v1 is a gymnax task: leave it out" in err
 
 
 def test_every_config_field_has_a_range():

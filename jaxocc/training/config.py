@@ -9,7 +9,7 @@ from typing import Any
 from jaxocc import agents
 from jaxocc.sim import gymnax_env
 from jaxocc.sim.env import make
-from jaxocc.sim.scenes import SCENES
+from jaxocc.sim.scenes import N_DIFFICULTIES, SCENES
 from jaxocc.training.loop import LoopConfig, split_settings
 
 # Collection defaults for the driving scenes (see the README's training section for why).
@@ -18,8 +18,10 @@ DRIVING_LOOP = dict(num_envs=16, batch_size=64, buffer_size=50_000, learning_sta
 
 
 # Settings of a driving scene's training params, by name, with their defaults: `v_f_max`, the top
-# of the v_f box in m/s (0: the scene's own, its speed limit + 5; docs/update_budget.md).
-SCENE_SETTINGS = dict(v_f_max=0.0)
+# of the v_f box in m/s (0: the scene's own, its speed limit + 5; docs/update_budget.md);
+# `start_difficulty`, the difficulty training starts at (1..5), which the curriculum raises by one
+# every `curriculum_period` env steps up to 5 (5: difficulty 5 throughout).
+SCENE_SETTINGS = dict(v_f_max=0.0, start_difficulty=1)
 
 
 def split_run_settings(settings: dict):
@@ -31,6 +33,8 @@ def split_run_settings(settings: dict):
 
 def scene_params(env, params, scene_settings: dict):
     """A driving scene's training `params` with `scene_settings` (SCENE_SETTINGS fields) applied."""
+    start = scene_settings.get("start_difficulty", SCENE_SETTINGS["start_difficulty"])
+    params = params.replace(difficulty=int(start))
     v_f_max = scene_settings.get("v_f_max", SCENE_SETTINGS["v_f_max"])
     if v_f_max:
         low = params.dynamics.v_f_range[0]
@@ -40,13 +44,18 @@ def scene_params(env, params, scene_settings: dict):
 
 def check_scene_settings(scene_settings: dict, scenario: str, agent: str) -> None:
     """Raise ValueError, naming the setting, its range and what to do, unless `scene_settings`
-    fit a run of `agent` on `scenario`: `v_f_max` is a driving scene's, for the SAC family (the
-    DQN family acts on its own grid, `agents.driving_actions`), 0 or in (0, the scene's own top]."""
+    fit a run of `agent` on `scenario`: both are a driving scene's; `v_f_max` for the SAC family
+    (the DQN family acts on its own grid, `agents.driving_actions`), 0 or in (0, the scene's own
+    top]; `start_difficulty` an int in 1..N_DIFFICULTIES."""
     if not scene_settings:
         return
     if gymnax_env.is_gymnax(scenario):
         raise ValueError(f"{', '.join(sorted(scene_settings))} set a driving scene's params; {scenario} is a "
                          f"gymnax task: leave {'them' if len(scene_settings) > 1 else 'it'} out")
+    start = scene_settings.get("start_difficulty", 1)
+    if isinstance(start, bool) or not isinstance(start, int) or not 1 <= start <= N_DIFFICULTIES:
+        raise ValueError(f"start_difficulty must be an int in 1..{N_DIFFICULTIES} (the difficulty training "
+                         f"starts at; the curriculum raises it from there), got {start!r}")
     v_f_max = scene_settings.get("v_f_max", 0.0)
     if isinstance(v_f_max, bool) or not isinstance(v_f_max, (int, float)):
         raise ValueError(f"v_f_max must be a number (m/s), got {v_f_max!r}")
@@ -162,6 +171,7 @@ def parse_settings(items) -> tuple:
         try:
             value = type(default)(raw) if not isinstance(default, bool) else raw.lower() in ("1", "true", "yes")
         except ValueError:
-            raise ValueError(f"--set {item!r}: {key} takes a {type(default).__name__}") from None
+            kind = type(default).__name__
+            raise ValueError(f"--set {item!r}: {key} takes {'an' if kind[0] in 'aeiou' else 'a'} {kind}") from None
         out.append((key, value))
     return tuple(sorted(out))
