@@ -136,9 +136,11 @@ def main(argv=None):
     parser.add_argument("--records", type=pathlib.Path, default=DEFAULT_RECORDS, help="an eval_sumo episodes.jsonl")
     parser.add_argument("--names", nargs="+", default=None, help="only these policies (eval_sumo's names)")
     parser.add_argument("--scenes", nargs="+", default=None, help=f"of: {', '.join(SCENES)}")
-    parser.add_argument("--out", type=pathlib.Path, default=None, help="default: sumo_gap.json beside --records")
+    parser.add_argument("--out", type=pathlib.Path, default=None, help="a JSON file or a folder for sumo_gap.json (default: sumo_gap.json beside --records)")
     args = parser.parse_args(argv)
     out = args.out or args.records.parent / "sumo_gap.json"
+    if out.is_dir():  # a folder: the JSON goes into it under its default name
+        out = out / "sumo_gap.json"
     try:
         if not args.records.is_file():
             raise ValueError(f"no records at {args.records}: run python -m benchmarks.eval_sumo first (its --out)")

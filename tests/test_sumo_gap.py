@@ -113,3 +113,10 @@ def test_a_repeated_record_is_counted_once_with_a_note(tmp_path, one_record, cap
     [row] = sumo_gap.main(["--records", str(joined), "--out", str(tmp_path / "g.json")])
     assert row["episodes"] == 2
     assert "holds 2 record(s) of an episode already in it" in capsys.readouterr().err
+
+
+def test_a_folder_as_out_gets_sumo_gap_json(tmp_path, one_record):
+    folder = tmp_path / "gap"
+    folder.mkdir()
+    [row] = sumo_gap.main(["--records", one_record, "--out", str(folder)])
+    assert json.loads((folder / "sumo_gap.json").read_text())["groups"] == [row]
