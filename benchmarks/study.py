@@ -47,7 +47,8 @@ from jaxocc import agents
 from jaxocc.files import FolderLock, atomic_write, check_writable
 from jaxocc.processes import child_env
 from jaxocc.sim.scenes import SCENES
-from jaxocc.training.config import RunConfig, parse_settings
+from jaxocc.training.config import RunConfig, loop_dict, parse_settings, recorded_loop, resolved
+from jaxocc.training.loop import LoopConfig
 
 DEFAULT_OUT = pathlib.Path("runs/study")
 POLICY = "policy-seed0.msgpack"
@@ -84,7 +85,34 @@ def grid_of(args) -> dict:
             "checkpoint_every": args.checkpoint_every}
     if args.snapshots:  # only when set, so the indexes of studies without it still match
         grid["snapshots"] = True
+    # The LoopConfig each scene's runs train with (defaults and settings), so that a change of a
+    # default never mixes two budgets in one study (`grid_record`).
+    grid["loop"] = {scene: loop_dict(RunConfig(agent=args.agents[0], scenario=scene,
+                                               settings=tuple(grid["settings"].items())).loop_config())
+                    for scene in args.scenes}
     return grid
+
+
+def grid_record(grid: dict) -> dict:
+    """`grid` as two grids that train alike compare: its loop settings replaced by each scene's
+    whole LoopConfig under "loop" (a grid written before 0.5.0 has none: the defaults then,
+    `jaxocc.training.config.recorded_loop`)."""
+    settings, scenes = dict(grid.get("settings", {})), list(grid.get("scenes", []))
+    loops = grid.get("loop") or {s: recorded_loop({"scenario": s, "settings": settings}, None) for s in scenes}
+    return dict(grid, settings={k: v for k, v in settings.items() if k not in LoopConfig.__dataclass_fields__},
+                loop=loops)
+
+
+def grid_difference(old: dict, new: dict) -> str:
+    """What differs between two `grid_record`s, ', '-joined ('name: folder A, now B'; a loop
+    field per scene)."""
+    out = [f"{k}: folder {old.get(k)!r}, now {new.get(k)!r}" for k in list(new) + [k for k in old if k not in new]
+           if k != "loop" and old.get(k) != new.get(k)]
+    for scene in sorted(set(old.get("loop", {})) | set(new.get("loop", {}))):
+        a, b = old.get("loop", {}).get(scene, {}), new.get("loop", {}).get(scene, {})
+        out += [f"{k} ({scene}): folder {a.get(k)!r}, now {b.get(k)!r}" for k in sorted(set(a) | set(b))
+                if a.get(k) != b.get(k)]
+    return ", ".join(out)
 
 
 def check_grid(args) -> dict:
@@ -112,11 +140,11 @@ def check_grid(args) -> dict:
             old = json.loads(index.read_text())["grid"]
             if not isinstance(old, dict):
                 raise TypeError(f"its grid is a {type(old).__name__}")
-        except (ValueError, KeyError, TypeError) as e:
+            old_record = grid_record(old)
+        except (ValueError, KeyError, TypeError, AttributeError) as e:
             raise StudyError(f"{index} is not a study index ({type(e).__name__}: {e}); choose another --out") from None
-        if old != grid:
-            keys = list(grid) + [k for k in old if k not in grid]
-            diff = ", ".join(f"{k}: folder {old.get(k)!r}, now {grid.get(k)!r}" for k in keys if old.get(k) != grid.get(k))
+        if old_record != grid_record(grid):
+            diff = grid_difference(old_record, grid_record(grid))
             raise StudyError(f"{args.out} holds a study of a different grid ({diff}); rerun with the same options "
                              "to resume it, or choose another --out")
     return grid
@@ -219,17 +247,22 @@ def shipped_difference(task: Task, grid: dict, folder: pathlib.Path) -> str | No
     steps, checkpoint interval, settings and evaluation steps): None where it is the same run,
     else what differs (or that the folder holds no readable run)."""
     try:
-        config = json.loads((folder / "run.json").read_text())["config"]
+        record = json.loads((folder / "run.json").read_text())
         evaluation = json.loads((folder / "eval.json").read_text())
-        if not isinstance(config, dict) or not isinstance(evaluation, dict):
+        if not isinstance(record["config"], dict) or not isinstance(evaluation, dict):
             raise TypeError("not a run")
-    except (OSError, ValueError, KeyError, TypeError):
+        config = resolved(record["config"], record.get("loop"))  # settings apart from the loop's, and the loop
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return "no readable run.json and eval.json"
     if not (folder / POLICY).exists():
         return f"no {POLICY}"
+    study = grid_record(grid)
     wanted = {"agent": task.agent, "scenario": task.scene, "seed": task.seed, "steps": grid["steps"],
-              "checkpoint_every": grid["checkpoint_every"], "settings": grid["settings"]}
+              "checkpoint_every": grid["checkpoint_every"], "settings": study["settings"]}
     diffs = [f"{k} {config.get(k)!r} (this study: {v!r})" for k, v in wanted.items() if config.get(k) != v]
+    loop, study_loop = config["loop"], study["loop"][task.scene]
+    diffs += [f"{k} {loop.get(k)!r} (this study: {study_loop.get(k)!r})" for k in sorted(study_loop)
+              if loop.get(k) != study_loop.get(k)]
     if evaluation.get("steps_per_seed") != grid["eval_steps"]:
         diffs.append(f"eval steps {evaluation.get('steps_per_seed')!r} (this study: {grid['eval_steps']!r})")
     return "; ".join(diffs) or None

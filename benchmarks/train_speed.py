@@ -8,8 +8,9 @@ only in the value and target, which cost the same) and scene: builds the default
 `python -m jaxocc.train` (one seed), compiles it, times `--chunks` chunks of 250 vector steps
 after the compiled first one, and prints env-steps/s, updates/s and the projected time of a
 500k-step run. Writes DIR/train_speed.json. `--updates-per-step K ...` times each update ratio
-(K gradient updates per vector step of 16 envs; the default config's is 1) side by side, the
-cost of a larger training budget.
+(K gradient updates per vector step of 16 envs; default 1, set explicitly, though a driving
+run's default is 4 since 0.5.0, so that figures and `--baseline` revisions compare at one ratio)
+side by side, the cost of a larger training budget.
 
 Each result also holds the seconds per update: `update_ms`, the agent's update alone (a
 `lax.scan` of `UPDATE_TIMES` updates on batches sampled from the filled buffer), and
@@ -61,9 +62,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def measure(agent: str, scenario: str, chunks: int, seeds: int = 1, updates_per_step: int = 1,
             variant: tuple = ()) -> dict:
-    """Env-steps/s (summed over `seeds` vmapped seeds) of the default run (with
-    `updates_per_step`, and the (key, value) settings of `variant`) after its compile."""
-    settings = (() if updates_per_step == 1 else (("updates_per_step", updates_per_step),)) + tuple(variant)
+    """Env-steps/s (summed over `seeds` vmapped seeds) of the default run at `updates_per_step`
+    per vector step (set explicitly, so that a revision of another default times the same work),
+    with the (key, value) settings of `variant`, after its compile."""
+    settings = tuple(sorted({"updates_per_step": updates_per_step, **dict(variant)}.items()))
     run = Run(RunConfig(agent=agent, scenario=scenario, steps=PAPER_STEPS, seeds=seeds, settings=settings).validate())
     start = time.perf_counter()
     ts = run.init()

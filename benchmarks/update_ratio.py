@@ -35,7 +35,7 @@ from jaxocc.evaluation.table import file_digest
 from jaxocc.files import FolderLock, atomic_write, check_writable
 from jaxocc.sim.scenes import SCENES
 from jaxocc.training import read_metrics
-from jaxocc.training.config import RunConfig
+from jaxocc.training.config import config_of_record
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results/update_ratio")
 SNAPSHOT = re.compile(r"policy-seed(\d+)-(\d+)\.msgpack")
@@ -71,9 +71,10 @@ def has_policies(run: pathlib.Path) -> bool:
 def run_facts(run: pathlib.Path) -> dict:
     """Agent, scene, seed, ratio and per-checkpoint compute of a run folder."""
     try:
-        cfg = RunConfig.from_json(json.loads((run / "run.json").read_text())["config"])
+        record = json.loads((run / "run.json").read_text())
+        cfg = config_of_record(record["config"], record.get("loop"))  # the loop it trained with
         metrics_rows = read_metrics(run) if (run / "metrics.jsonl").is_file() else []
-    except (OSError, ValueError, KeyError, TypeError) as e:
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
         raise RatioError(f"{run / 'run.json'} is not a training run's record ({type(e).__name__}: {e})") from None
     loop = cfg.loop_config()
     seconds, elapsed = {}, 0.0

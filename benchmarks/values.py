@@ -43,7 +43,7 @@ from jaxocc.sim import rollout
 from jaxocc.sim.env import make
 from jaxocc.sim.scenes import SCENES
 from jaxocc.training.checkpoints import CheckpointError, load_checkpoint
-from jaxocc.training.config import RunConfig
+from jaxocc.training.config import config_of_record
 from jaxocc.training.run import Run
 
 DEFAULT_OUT = pathlib.Path("benchmarks/results/values")
@@ -122,10 +122,11 @@ def from_policy(path):
 def from_run(folder: pathlib.Path):
     """(the agent of training run `folder` (seed 0), from its run.json and checkpoint; None)."""
     try:
-        saved = json.loads((folder / "run.json").read_text())["config"]
-    except (OSError, ValueError, KeyError) as e:
+        record = json.loads((folder / "run.json").read_text())
+        saved = record["config"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
         raise ValueError(f"{folder} is not a training run's folder (no readable run.json: {e})") from None
-    cfg = RunConfig.from_json(saved)
+    cfg = config_of_record(saved, record.get("loop"))  # the loop it trained with, whatever today's defaults
     run = Run(cfg)
     ts, _ = load_checkpoint(folder / "checkpoint.msgpack", run)
     state = jax.tree.map(lambda x: x[0], ts.agent)

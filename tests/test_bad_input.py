@@ -16,7 +16,7 @@ import jaxocc
 from jaxocc.agents import policies
 from jaxocc.evaluation import evaluate
 from jaxocc.training import checkpoints, cli, run
-from jaxocc.training.config import RunConfig
+from jaxocc.training.config import RunConfig, loop_dict
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "checkpoints/pedestrian_crossing/dqn/seed0/policy-seed0.msgpack"
@@ -114,7 +114,7 @@ def test_eval_sumo_refuses_a_malformed_policy_file(tmp_path):
 def _checkpoint(path, **payload):
     base = {"format": checkpoints.CHECKPOINT_FORMAT, "version": checkpoints.CHECKPOINT_VERSION,
             "config": json.dumps(RunConfig(agent="dqn").to_json(), sort_keys=True), "chunks_done": 1,
-            "leaves": {}}
+            "loop": json.dumps(loop_dict(RunConfig(agent="dqn").loop_config())), "leaves": {}}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(serialization.msgpack_serialize({k: v for k, v in {**base, **payload}.items() if v is not None}))
 
@@ -142,6 +142,22 @@ def test_resume_mismatch_names_the_values_in_force(tmp_path, capsys):
     code, err = _exit(cli.main, ["--agent", "dqn", "--out", str(out), "--resume", "--set", "lr=1e-5",
                                  "--no-progress"], capsys)
     assert code == 2 and "lr: checkpoint 0.0005, now 1e-05" in err
+
+
+def test_a_checkpoint_from_before_0_5_resumes_only_at_the_ratio_it_trained_at(tmp_path, capsys):
+    """A checkpoint without a loop record was written when a driving run's default was 1 update
+    per vector step: resumed under today's default (4) it is refused, naming both; with
+    `--set updates_per_step=1` its config matches and the load goes on (to its arrays: none here)."""
+    out = tmp_path / "run"
+    _checkpoint(out / "checkpoint.msgpack", loop=None)
+    code, err = _exit(cli.main, ["--agent", "dqn", "--out", str(out), "--resume", "--no-progress"], capsys)
+    assert code == 2 and "updates_per_step: checkpoint 1, now 4" in err and "--set NAME=VALUE" in err
+    code, err = _exit(cli.main, ["--agent", "dqn", "--out", str(out), "--resume", "--set", "updates_per_step=1",
+                                 "--no-progress"], capsys)
+    assert code == 2 and "holds 0 arrays where this run has" in err
+    _checkpoint(out / "checkpoint.msgpack", loop=json.dumps({"updates_per_step": 4}))
+    code, err = _exit(cli.main, ["--agent", "dqn", "--out", str(out), "--resume", "--no-progress"], capsys)
+    assert code == 2 and "its config or loop record is malformed" in err
 
 
 def test_a_step_count_that_is_not_whole_chunks_is_said(tmp_path, capsys):

@@ -63,11 +63,11 @@ def test_the_sanity_benchmark_refuses_bad_input(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_the_mean_agents_learn_cartpole_and_pendulum_in_a_short_run(tmp_path):
-    """The benchmark's short version (one update per env step): DQN 30k env steps on CartPole
-    (measured 201 on seed 0; a random policy about 20), SAC 8k on Pendulum (measured -144; a
-    random policy about -1200). Lines well below those, above chance: learning broke."""
+    """The benchmark's short version at the loop's default (one update per env step): DQN 30k env
+    steps on CartPole (measured 201 on seed 0; a random policy about 20), SAC 8k on Pendulum
+    (measured -144; a random policy about -1200). Lines well below those, above chance: learning broke."""
     sanity.main(["--agents", "dqn", "sac", "--cartpole-steps", "30000", "--pendulum-steps", "8000",
-                 "--set", "updates_per_step=16", "--episodes", "20", "--out", str(tmp_path)])
+                 "--episodes", "20", "--out", str(tmp_path)])
     rows = {r["agent"]: r for r in json.loads((tmp_path / "sanity.json").read_text())["runs"]}
     assert rows["dqn"]["updates"] == 32_000 and rows["dqn"]["mean_return"] > 100
     assert rows["sac"]["updates"] == 8_000 and rows["sac"]["mean_return"] > -400

@@ -291,7 +291,8 @@ def test_ship_refuses_to_overwrite_a_run_of_another_budget(tmp_path, capsys):
     argv = ["--agents", "dqn", "--seeds", "1", "--out", str(tmp_path / "s"), "--ship", str(dest), *TINY_STUDY]
     err = refused(study.main, argv, capsys)
     assert f"{folder} holds a run of steps 500000 (this study: 2000)" in err and "--overwrite" in err
-    assert "settings {'updates_per_step': 2} (this study: {'num_envs': 2})" in err
+    # written before 0.5.0 (no loop record): its 16 envs and 2 updates per vector step against this study's
+    assert "num_envs 16 (this study: 2); updates_per_step 2 (this study: 4)" in err
     assert (folder / study.POLICY).read_bytes() == b"a shipped 500k-step policy"
     assert not (tmp_path / "s" / "study.json").exists()  # refused before anything trains
     # --overwrite passes that check (and then stops at a lock another process holds).
@@ -302,6 +303,39 @@ def test_ship_refuses_to_overwrite_a_run_of_another_budget(tmp_path, capsys):
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_a_study_folder_or_shipped_run_from_before_0_5_keeps_its_ratio(tmp_path, capsys):
+    """A study index and a shipped run written when a driving run's default was 1 update per
+    vector step (no loop record) are the same grid as `--set updates_per_step=1` today, and not
+    as today's default (4): the folder is refused, naming the ratio, rather than mixing budgets."""
+    out, dest = tmp_path / "s", tmp_path / "shipped"
+    out.mkdir()
+    old = {"agents": ["dqn"], "scenes": ["curved_road"], "seeds": [0], "steps": 2000, "settings": {"num_envs": 2},
+           "eval_steps": 200, "checkpoint_every": 500}
+    (out / "study.json").write_text(json.dumps({"grid": old, "runs": []}))
+    argv = ["--agents", "dqn", "--seeds", "1", "--out", str(out), *TINY_STUDY]
+    err = refused(study.main, argv, capsys)
+    assert "holds a study of a different grid (updates_per_step (curved_road): folder 1, now 4)" in err
+    folder = _shipped(dest, 2000)  # a shipped run of this grid at 1 update per vector step, 0.4.0's record
+    config = json.loads((folder / "run.json").read_text())["config"]
+    (folder / "run.json").write_text(json.dumps({"config": dict(config, checkpoint_every=500,
+                                                               settings={"num_envs": 2})}))
+    (folder / "eval.json").write_text(json.dumps({"steps_per_seed": 200, "summary": {}}))
+    err = refused(study.main, argv + ["--ship", str(dest)], capsys)
+    assert "different grid" in err
+    holder = _holder(out)  # with the ratio spelled out the grid and the shipped run match: on to the lock
+    try:
+        err = refused(study.main, argv + ["--ship", str(dest), "--set", "updates_per_step=1"], capsys)
+        assert "being written by another process" in err and "different grid" not in err
+    finally:
+        holder.kill()
+        holder.wait()
+    grid = study.grid_of(study.make_parser().parse_args(argv + ["--set", "updates_per_step=1"]))
+    task = study.Task("dqn", "curved_road", 0, out / "curved_road" / "dqn" / "seed0")
+    assert study.shipped_difference(task, grid, folder) is None
+    grid = study.grid_of(study.make_parser().parse_args(argv))
+    assert study.shipped_difference(task, grid, folder) == "updates_per_step 1 (this study: 4)"
 
 
 def test_a_damaged_study_index_or_evaluation_is_named_not_a_traceback(tmp_path, capsys):

@@ -8,6 +8,7 @@ from conftest import refused
 from benchmarks import update_ratio
 from jaxocc import training
 from jaxocc.training.cli import main as train_main
+from jaxocc.training.config import config_of_record, loop_dict
 
 SMALL = ["--set", "buffer_size=400", "--set", "features=32", "--set", "learning_starts=40",
          "--set", "n_quantiles=4", "--set", "num_envs=4"]
@@ -107,3 +108,20 @@ def test_a_run_s_other_settings_make_its_own_curve(tmp_path):
     assert plain["variant"] == "" and box["variant"] == "v_f_max=17.0"
     assert plain["ratio"] == box["ratio"] == 0.25
     assert update_ratio.curve_name(box) == " (v_f_max=17.0)" and update_ratio.curve_name(plain) == ""
+
+
+def test_a_run_recorded_before_0_5_counts_the_updates_it_made(tmp_path):
+    """A run.json without a loop record trained at that time's default, 1 update per vector step,
+    whatever today's default (4); one with the record at what it names. Its variant stays ''."""
+    run = tmp_path / "run"
+    (run / "snapshots").mkdir(parents=True)
+    cfg = training.RunConfig(agent="qr-dqn", scenario="curved_road")
+    (run / "run.json").write_text(json.dumps({"config": cfg.to_json()}))
+    facts = update_ratio.run_facts(run)
+    assert (facts["updates_per_step"], facts["ratio"], facts["variant"]) == (1, 1 / 16, "")
+    assert cfg.loop_config().updates_per_step == 4  # today's default for the same record
+    (run / "run.json").write_text(json.dumps({"config": cfg.to_json(), "loop": loop_dict(cfg.loop_config())}))
+    assert update_ratio.run_facts(run)["updates_per_step"] == 4
+    assert config_of_record(cfg.to_json()).settings == (("updates_per_step", 1),)
+    with pytest.raises(ValueError, match="must name every LoopConfig field"):
+        config_of_record(cfg.to_json(), {"updates_per_step": 4})

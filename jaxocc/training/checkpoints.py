@@ -27,24 +27,10 @@ def save_checkpoint(path: pathlib.Path, cfg: RunConfig, ts, chunks_done: int) ->
     payload = {
         "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
         "config": json.dumps(cfg.to_json(), sort_keys=True), "chunks_done": chunks_done,
+        "loop": json.dumps(config.loop_dict(cfg.loop_config()), sort_keys=True),
         "leaves": {str(i): x for i, x in enumerate(leaves)},
     }
     atomic_write(path, serialization.msgpack_serialize(payload))
-
-
-def _config_difference(saved: dict, current: dict) -> str:
-    """The settings that differ, each with the value in force on both sides (a default where a
-    side did not override it)."""
-    agent, scenario = current.get("agent"), current.get("scenario", "pedestrian_crossing")
-    saved = {**saved, **saved.pop("settings", {})}  # name the setting that differs
-    current = {**current, **current.pop("settings", {})}
-
-    def value(cfg, k):
-        return cfg[k] if k in cfg else config.default_setting(agent, k, scenario)
-
-    diffs = [f"{k}: checkpoint {value(saved, k)!r}, now {value(current, k)!r}"
-             for k in sorted(set(saved) | set(current)) if saved.get(k) != current.get(k)]
-    return "; ".join(diffs)
 
 
 def load_checkpoint(path: pathlib.Path, run):
@@ -71,13 +57,17 @@ def load_checkpoint(path: pathlib.Path, run):
     if not isinstance(saved, dict) or not isinstance(leaves, dict) or not isinstance(payload["chunks_done"], int):
         raise CheckpointError(f"checkpoint {path}: its config, arrays or chunk count are malformed; "
                               "delete it to start over")
-    current = run.cfg.to_json()
+    try:  # the LoopConfig it trained with: recorded since 0.5.0, before then the defaults of the time
+        saved_run = config.resolved(saved, json.loads(payload["loop"]) if "loop" in payload else None)
+    except (TypeError, ValueError) as e:
+        raise CheckpointError(f"checkpoint {path}: its config or loop record is malformed ({e}); "
+                              "delete it to start over") from e
     # A resumed run may ask for more steps than the checkpointed one; everything else must match.
-    saved_cmp, current_cmp = dict(saved, steps=None), dict(current, steps=None)
+    saved_cmp, current_cmp = dict(saved_run, steps=None), dict(run.cfg.record(), steps=None)
     if saved_cmp != current_cmp:
         raise CheckpointError(
-            f"--resume into a different config: {_config_difference(saved_cmp, current_cmp)}. "
-            "Resume with the checkpoint's settings, or train into another --out"
+            f"--resume into a different config: {config.difference(saved_cmp, current_cmp, 'checkpoint')}. "
+            "Resume with the checkpoint's settings (--set NAME=VALUE for each), or train into another --out"
         )
     template = run.template()
     flat, treedef = jax.tree.flatten(template)

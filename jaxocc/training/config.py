@@ -12,9 +12,16 @@ from jaxocc.sim.env import make
 from jaxocc.sim.scenes import N_DIFFICULTIES, SCENES
 from jaxocc.training.loop import LoopConfig, split_settings
 
-# Collection defaults for the driving scenes (see the README's training section for why).
+# Collection defaults for the driving scenes (docs/agents.md, "How it is built"): 4 updates
+# per vector step of 16 envs, 1/4 update per env step, the ratio the scenes' learning curves show
+# is enough (docs/update_budget.md); a gymnax task starts from LoopConfig's own (1 per env step).
 DRIVING_LOOP = dict(num_envs=16, batch_size=64, buffer_size=50_000, learning_starts=2_000,
-                    updates_per_step=1, obs_quantum=1.0 / 200.0, curriculum_period=50_000)
+                    updates_per_step=4, obs_quantum=1.0 / 200.0, curriculum_period=50_000)
+
+# The loop defaults that changed in 0.5.0 (issue 27), as they were before: a run record (run.json,
+# a checkpoint) without a "loop" entry was written before then and ran with these unless its
+# settings say otherwise.
+LOOP_BEFORE_0_5 = dict(updates_per_step=1)
 
 
 # Settings of a driving scene's training params, by name, with their defaults: `v_f_max`, the top
@@ -119,6 +126,10 @@ class RunConfig:
     def to_json(self) -> dict:
         return dict(dataclasses.asdict(self), settings=dict(self.settings))
 
+    def record(self) -> dict:
+        """The run as `resolved` compares it: its config with the LoopConfig it runs with."""
+        return resolved(self.to_json(), loop_dict(self.loop_config()))
+
     @classmethod
     def from_json(cls, saved: dict) -> "RunConfig":
         """The validated config of `to_json`'s dict (a run.json's "config"); ValueError where it is not one."""
@@ -128,6 +139,59 @@ class RunConfig:
         if unknown or "agent" not in saved:
             raise ValueError(f"not a run config: unknown fields {sorted(unknown)}" if unknown else "not a run config: no agent")
         return cls(**dict(saved, settings=tuple(sorted(dict(saved.get("settings", {})).items())))).validate()
+
+
+def loop_dict(loop: LoopConfig) -> dict:
+    """Every field of `loop`, by name (the "loop" entry of a run.json and a checkpoint)."""
+    return {name: getattr(loop, name) for name in LoopConfig.__dataclass_fields__}
+
+
+def recorded_loop(config: dict, loop: dict | None) -> dict:
+    """The LoopConfig fields a recorded run (`config`: a run.json's "config") trained with: its
+    `loop` entry, or for a record without one (before 0.5.0) the defaults then
+    (`LOOP_BEFORE_0_5`) with its settings."""
+    if loop is not None:
+        if not isinstance(loop, dict) or set(loop) != set(LoopConfig.__dataclass_fields__):
+            raise ValueError(f"a run record's loop must name every LoopConfig field, got {loop!r}")
+        return dict(loop)
+    scenario = config.get("scenario", RunConfig.scenario)
+    loop_fields = split_run_settings(dict(config.get("settings", {})))[0]
+    return loop_dict(LoopConfig(**{**loop_defaults(scenario), **LOOP_BEFORE_0_5, **loop_fields}))
+
+
+def resolved(config: dict, loop: dict | None = None) -> dict:
+    """A recorded run's config with its loop settings replaced by the whole LoopConfig it ran with
+    (`recorded_loop`) under "loop": two records train alike where these agree (steps aside),
+    whichever defaults were in force when each was written."""
+    settings = dict(config.get("settings", {}))
+    return dict(config, settings={k: v for k, v in settings.items() if k not in LoopConfig.__dataclass_fields__},
+                loop=recorded_loop(config, loop))
+
+
+def config_of_record(config: dict, loop: dict | None = None) -> RunConfig:
+    """The RunConfig that trains as the recorded run did under today's defaults: its settings with
+    every loop field that differs from today's default pinned (a run of 0.4.0 at its default
+    1 update per vector step gets updates_per_step=1)."""
+    cfg = RunConfig.from_json(config)
+    defaults = loop_dict(LoopConfig(**loop_defaults(cfg.scenario)))
+    pinned = {k: v for k, v in recorded_loop(config, loop).items() if v != defaults[k]}
+    return dataclasses.replace(cfg, settings=tuple(sorted({**dict(cfg.settings), **pinned}.items()))).validate()
+
+
+def difference(saved: dict, current: dict, label: str) -> str:
+    """The fields of two `resolved` records that differ, '; '-joined, each as 'name: LABEL A, now
+    B' (settings and loop fields by their own names)."""
+    def flat(r):
+        return {**{k: v for k, v in r.items() if k not in ("settings", "loop")}, **r["settings"], **r["loop"]}
+
+    a, b = flat(saved), flat(current)
+    agent, scenario = current.get("agent"), current.get("scenario", RunConfig.scenario)
+
+    def value(r, k):  # a setting a side leaves out: the default in force
+        return r[k] if k in r else default_setting(agent, k, scenario)
+
+    return "; ".join(f"{k}: {label} {value(a, k)!r}, now {value(b, k)!r}"
+                     for k in sorted(set(a) | set(b)) if value(a, k) != value(b, k))
 
 
 def check_settings(agent: str, settings: dict, scenario: str = "pedestrian_crossing") -> None:

@@ -41,7 +41,9 @@ class LoopConfig:
     batch_size: int = struct.field(pytree_node=False, default=64)
     buffer_size: int = struct.field(pytree_node=False, default=50_000)  # transitions
     learning_starts: int = struct.field(pytree_node=False, default=1_000)  # env steps
-    updates_per_step: int = struct.field(pytree_node=False, default=1)  # per vector step
+    # Per vector step: 16 at the default 16 envs, one update per env step (a driving scene's run
+    # starts from 4, `jaxocc.training.config.DRIVING_LOOP`).
+    updates_per_step: int = struct.field(pytree_node=False, default=16)
     # Observations are stored as uint8 round(obs / obs_quantum) (4x smaller); 0 stores float32.
     obs_quantum: float = struct.field(pytree_node=False, default=0.0)
     curriculum_period: int = struct.field(pytree_node=False, default=0)  # env steps; 0: fixed

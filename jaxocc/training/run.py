@@ -7,10 +7,10 @@
 run as one compiled program (`jax.vmap`), sharded over `jax.devices()` when they divide evenly.
 The Python loop between compiled chunks only logs and checkpoints. OUT receives:
 
-- run.json: the run's config and the command;
+- run.json: the run's config, the LoopConfig it trains with ("loop") and the command;
 - metrics.jsonl: one line per seed per chunk (env steps, episodes, mean return, collision rate,
   mean speed, difficulty, mean loss, env-steps/s);
-- checkpoint.msgpack: everything to continue (config, params, optimiser states, replay buffer,
+- checkpoint.msgpack: everything to continue (config and loop, params, optimiser states, replay buffer,
   RNG keys, step count), every --checkpoint-every env steps, written atomically;
 - policy-seed{i}.msgpack: the final deterministic policies (`jaxocc.agents.policies.load`);
 - with `--snapshots`, snapshots/policy-seed{i}-{env_steps}.msgpack: the deterministic policies at
@@ -34,7 +34,7 @@ from jaxocc.files import FolderLock, atomic_write, check_writable
 from jaxocc.sim import gymnax_env
 from jaxocc.sim.env import make
 from jaxocc.training.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
-from jaxocc.training.config import RunConfig, scene_params, split_run_settings
+from jaxocc.training.config import RunConfig, loop_dict, scene_params, split_run_settings
 from jaxocc.training.loop import Loop
 
 
@@ -204,7 +204,8 @@ def _train(cfg: RunConfig, out: pathlib.Path, resume: bool, progress: bool, comm
             raise FileExistsError(f"{out} already holds a run; pass --resume to continue it, or choose another --out")
         out.mkdir(parents=True, exist_ok=True)
         ts, done = run.init(), 0
-        (out / "run.json").write_text(json.dumps({"config": cfg.to_json(), "command": command}, indent=2))
+        (out / "run.json").write_text(json.dumps({"config": cfg.to_json(), "loop": loop_dict(run.loop.cfg),
+                                                  "command": command}, indent=2))
     bar = _Progress(progress, run.n_chunks * run.steps_per_chunk, done * run.steps_per_chunk)
     calls = 0
     try:
