@@ -47,8 +47,7 @@ from jaxocc import agents
 from jaxocc.files import FolderLock, atomic_write, check_writable
 from jaxocc.processes import child_env
 from jaxocc.sim.scenes import SCENES
-from jaxocc.training.config import RunConfig, loop_dict, parse_settings, recorded_loop, resolved
-from jaxocc.training.loop import LoopConfig
+from jaxocc.training.config import RunConfig, apart_from_loop, loop_dict, parse_settings, recorded_loop, resolved
 
 DEFAULT_OUT = pathlib.Path("runs/study")
 POLICY = "policy-seed0.msgpack"
@@ -99,8 +98,7 @@ def grid_record(grid: dict) -> dict:
     `jaxocc.training.config.recorded_loop`)."""
     settings, scenes = dict(grid.get("settings", {})), list(grid.get("scenes", []))
     loops = grid.get("loop") or {s: recorded_loop({"scenario": s, "settings": settings}, None) for s in scenes}
-    return dict(grid, settings={k: v for k, v in settings.items() if k not in LoopConfig.__dataclass_fields__},
-                loop=loops)
+    return dict(grid, settings=apart_from_loop(settings), loop=loops)
 
 
 def grid_difference(old: dict, new: dict) -> str:
@@ -143,8 +141,9 @@ def check_grid(args) -> dict:
             old_record = grid_record(old)
         except (ValueError, KeyError, TypeError, AttributeError) as e:
             raise StudyError(f"{index} is not a study index ({type(e).__name__}: {e}); choose another --out") from None
-        if old_record != grid_record(grid):
-            diff = grid_difference(old_record, grid_record(grid))
+        new_record = grid_record(grid)
+        if old_record != new_record:
+            diff = grid_difference(old_record, new_record)
             raise StudyError(f"{args.out} holds a study of a different grid ({diff}); rerun with the same options "
                              "to resume it, or choose another --out")
     return grid

@@ -59,7 +59,7 @@ def check_scene_settings(scene_settings: dict, scenario: str, agent: str) -> Non
     if gymnax_env.is_gymnax(scenario):
         raise ValueError(f"{', '.join(sorted(scene_settings))} set a driving scene's params; {scenario} is a "
                          f"gymnax task: leave {'them' if len(scene_settings) > 1 else 'it'} out")
-    start = scene_settings.get("start_difficulty", 1)
+    start = scene_settings.get("start_difficulty", SCENE_SETTINGS["start_difficulty"])
     if isinstance(start, bool) or not isinstance(start, int) or not 1 <= start <= N_DIFFICULTIES:
         raise ValueError(f"start_difficulty must be an int in 1..{N_DIFFICULTIES} (the difficulty training "
                          f"starts at; the curriculum raises it from there), got {start!r}")
@@ -163,9 +163,12 @@ def resolved(config: dict, loop: dict | None = None) -> dict:
     """A recorded run's config with its loop settings replaced by the whole LoopConfig it ran with
     (`recorded_loop`) under "loop": two records train alike where these agree (steps aside),
     whichever defaults were in force when each was written."""
-    settings = dict(config.get("settings", {}))
-    return dict(config, settings={k: v for k, v in settings.items() if k not in LoopConfig.__dataclass_fields__},
-                loop=recorded_loop(config, loop))
+    return dict(config, settings=apart_from_loop(config.get("settings", {})), loop=recorded_loop(config, loop))
+
+
+def apart_from_loop(settings: dict) -> dict:
+    """`settings` without the LoopConfig fields (which a record's "loop" holds whole)."""
+    return {k: v for k, v in dict(settings).items() if k not in LoopConfig.__dataclass_fields__}
 
 
 def config_of_record(config: dict, loop: dict | None = None) -> RunConfig:
