@@ -13,7 +13,8 @@ agent's own measure (mean, q_1, CVaR, ...: its config's `value`) and under the m
 action it would choose. A DQN-family agent: every action of its 18-action trajectory grid. A
 SAC-family agent: its actor's action and the grid's six final speeds at the actor's lateral
 offset, valued by its twin critic (the lower one under its measure, as it trains), and with them
-the temperature alpha and, per step, the actor's std (in its pre-tanh space). `--policy` reads
+the temperature alpha and, per step, the actor's std (in its pre-tanh space) and E[log pi] (so
+-alpha E[log pi], the soft value's entropy term per step, beside the rewards). `--policy` reads
 an exported policy (DQN family: a policy file holds no critic); `--run` a training run's folder
 (`run.json` and `checkpoint.msgpack`, any agent; seed 0 of the run).
 
@@ -36,6 +37,7 @@ import numpy as np
 
 from jaxocc.agents import losses, planners
 from jaxocc.agents.dqn import DQN
+from jaxocc.agents.sac import squashed_sample
 from jaxocc.agents.policies import PolicyFileError, load
 from jaxocc.agents.registry import SPEED_FRACTIONS
 from jaxocc.files import atomic_write, check_writable
@@ -65,13 +67,13 @@ def reference_episodes(env, params, act, episodes: int, seed: int, steps: int):
 
 class Probed:
     """An agent to probe: its name, scene, value measure, a probe(obs) function, the params of its
-    `model.act` and, for the SAC family, `temperature` (alpha) and `spread(obs)` (the actor's std in
-    its pre-tanh space, (B, 2))."""
+    `model.act` and, for the SAC family, `temperature` (alpha), `spread(obs)` (the actor's std in
+    its pre-tanh space, (B, 2)) and `log_pi(obs)` (E[log pi(a|s)] over the actor's samples, (B,))."""
 
-    def __init__(self, name, scenario, value, fn, model, params, temperature=None, spread=None):
+    def __init__(self, name, scenario, value, fn, model, params, temperature=None, spread=None, log_pi=None):
         self.name, self.scenario, self.value, self.fn = name, scenario, value, fn
         self.model, self.params = model, params
-        self.temperature, self.spread = temperature, spread
+        self.temperature, self.spread, self.log_pi = temperature, spread, log_pi
 
     def act(self, obs):
         """The agent's own choice for one observation: the action (2,) it drives in evaluation."""
@@ -109,6 +111,16 @@ def sac_probe(agent, state, v_lim: float):
     return fn
 
 
+def sac_log_pi(agent, state, samples: int = 16):
+    """obs (B, *shape) -> E[log pi(a|s)] (B,), the mean over `samples` of the actor's squashed
+    samples (fixed keys): -alpha times it is the soft value's entropy term per step."""
+    def fn(obs):
+        mean, log_std = agent.actor.apply(state.actor, obs)
+        keys = jax.random.split(jax.random.PRNGKey(0), samples)
+        return jnp.mean(jax.vmap(lambda k: squashed_sample(mean, log_std, k)[1])(keys), axis=0)
+    return fn
+
+
 def from_policy(path):
     """(the agent of exported policy `path`, the policy)."""
     policy = load(path)
@@ -136,7 +148,8 @@ def from_run(folder: pathlib.Path):
         fn = sac_probe(run.agent, state, float(run.env_params.layout.road.speed_limit))
         return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn, run.agent, run.agent.policy_params(state),
                       float(jnp.exp(state.log_alpha)),
-                      lambda obs: jnp.exp(run.agent.actor.apply(state.actor, obs)[1])), None
+                      lambda obs: jnp.exp(run.agent.actor.apply(state.actor, obs)[1]),
+                      sac_log_pi(run.agent, state)), None
     return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn, run.agent, run.agent.policy_params(state)), None
 
 
@@ -233,11 +246,13 @@ def main(argv=None):
     actions, measure, mean, chosen = (np.asarray(x).reshape(obs.shape[:2] + np.shape(x)[1:])
                                       for x in jax.jit(agent.fn)(flat))
     spread = None if agent.spread is None else np.asarray(jax.jit(agent.spread)(flat)).reshape(obs.shape[:2] + (-1,))
+    log_pi = None if agent.log_pi is None else np.asarray(jax.jit(agent.log_pi)(flat)).reshape(obs.shape[:2])
     episodes = []
     for j, e in enumerate(chosen_eps):
         steps = [{"t": t, "s": float(s[t, e]), "v": float(v[t, e]), "reference_action": ref_action[t, e].tolist(),
                   "actions": actions[t, j].tolist(), "measure": measure[t, j].tolist(), "mean": mean[t, j].tolist(),
-                  "chosen": int(chosen[t, j]), **({} if spread is None else {"actor_std": spread[t, j].tolist()})}
+                  "chosen": int(chosen[t, j]), **({} if spread is None else {"actor_std": spread[t, j].tolist()}),
+                  **({} if log_pi is None else {"log_pi": float(log_pi[t, j])})}
                  for t in range(alive.shape[0]) if alive[t, e]]
         hit = np.flatnonzero(collided[:, e])
         episodes.append({"index": int(e), "steps": steps, "length": len(steps), "collision": bool(hit.size),
@@ -252,8 +267,11 @@ def main(argv=None):
     atomic_write(stem.with_suffix(".json"), json.dumps(result))
     if agent.temperature is not None and episodes:
         std = np.mean([row["actor_std"] for ep in episodes for row in ep["steps"]], axis=0)
+        log_pi_mean = np.mean([row["log_pi"] for ep in episodes for row in ep["steps"]])
         print(f"the SAC temperature alpha = {agent.temperature:.4g}; the actor's std (pre-tanh, mean over "
-              f"the probed steps): speed {std[0]:.3f}, lateral {std[1]:.3f}")
+              f"the probed steps): speed {std[0]:.3f}, lateral {std[1]:.3f}; E[log pi] {log_pi_mean:.3f}, so the "
+              f"soft value's entropy term -alpha log pi is {-agent.temperature * log_pi_mean:+.3f} per step "
+              f"(a standing ego earns 1)")
     if args.collisions:
         print(f"{result['collided']} of {rolled} episodes ({args.reference} driving) ended in a collision")
     if episodes:

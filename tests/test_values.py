@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from conftest import refused
@@ -80,4 +81,21 @@ def test_a_sac_run_is_probed_through_its_checkpoint(tmp_path):
         assert actions.shape == (7, 2) and row["chosen"] == 0  # the actor's action, then 6 speeds
         np.testing.assert_allclose(actions[1:, 1], actions[0, 1], atol=1e-5)  # at the actor's offset
         assert np.all(np.asarray(row["measure"]) <= np.asarray(row["mean"]) + 1e-3)
-        assert len(row["actor_std"]) == 2 and min(row["actor_std"]) > 0
+        assert len(row["actor_std"]) == 2 and min(row["actor_std"]) > 0 and np.isfinite(row["log_pi"])
+
+
+def test_the_entropy_term_is_the_actors_expected_log_density():
+    """A narrow actor at tanh's centre: tanh is the identity there, so E[log pi] is the Gaussian's
+    own, -(1/2 + log sigma + log(2 pi) / 2) per dimension (16 samples: within 0.6)."""
+    class Actor:
+        @staticmethod
+        def apply(params, obs):
+            return jnp.zeros(obs.shape[:1] + (2,)), jnp.full(obs.shape[:1] + (2,), jnp.log(0.01))
+
+    class Agent:
+        actor = Actor()
+
+    state = type("State", (), {"actor": None})()
+    log_pi = np.asarray(values.sac_log_pi(Agent(), state)(jnp.zeros((3, 4))))
+    expected = 2 * (-0.5 - np.log(0.01) - 0.5 * np.log(2 * np.pi))
+    assert log_pi.shape == (3,) and np.allclose(log_pi, expected, atol=0.6)
