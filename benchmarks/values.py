@@ -37,9 +37,9 @@ import numpy as np
 
 from jaxocc.agents import losses, planners
 from jaxocc.agents.dqn import DQN
-from jaxocc.agents.sac import squashed_sample
 from jaxocc.agents.policies import PolicyFileError, load
 from jaxocc.agents.registry import SPEED_FRACTIONS
+from jaxocc.agents.sac import squashed_sample
 from jaxocc.files import atomic_write, check_writable
 from jaxocc.sim import rollout
 from jaxocc.sim.env import make
@@ -67,13 +67,12 @@ def reference_episodes(env, params, act, episodes: int, seed: int, steps: int):
 
 class Probed:
     """An agent to probe: its name, scene, value measure, a probe(obs) function, the params of its
-    `model.act` and, for the SAC family, `temperature` (alpha), `spread(obs)` (the actor's std in
-    its pre-tanh space, (B, 2)) and `log_pi(obs)` (E[log pi(a|s)] over the actor's samples, (B,))."""
+    `model.act` and, for the SAC family, `temperature` (alpha) and `actor_stats(obs)` (`sac_actor_stats`)."""
 
-    def __init__(self, name, scenario, value, fn, model, params, temperature=None, spread=None, log_pi=None):
+    def __init__(self, name, scenario, value, fn, model, params, temperature=None, actor_stats=None):
         self.name, self.scenario, self.value, self.fn = name, scenario, value, fn
         self.model, self.params = model, params
-        self.temperature, self.spread, self.log_pi = temperature, spread, log_pi
+        self.temperature, self.actor_stats = temperature, actor_stats
 
     def act(self, obs):
         """The agent's own choice for one observation: the action (2,) it drives in evaluation."""
@@ -111,13 +110,14 @@ def sac_probe(agent, state, v_lim: float):
     return fn
 
 
-def sac_log_pi(agent, state, samples: int = 16):
-    """obs (B, *shape) -> E[log pi(a|s)] (B,), the mean over `samples` of the actor's squashed
-    samples (fixed keys): -alpha times it is the soft value's entropy term per step."""
+def sac_actor_stats(agent, state, samples: int = 16):
+    """obs (B, *shape) -> (the actor's std in its pre-tanh space (B, 2), E[log pi(a|s)] (B,)), the
+    latter the mean over `samples` of its squashed samples (fixed keys): -alpha times it is the soft
+    value's entropy term per step."""
     def fn(obs):
         mean, log_std = agent.actor.apply(state.actor, obs)
         keys = jax.random.split(jax.random.PRNGKey(0), samples)
-        return jnp.mean(jax.vmap(lambda k: squashed_sample(mean, log_std, k)[1])(keys), axis=0)
+        return jnp.exp(log_std), jnp.mean(jax.vmap(lambda k: squashed_sample(mean, log_std, k)[1])(keys), axis=0)
     return fn
 
 
@@ -147,9 +147,7 @@ def from_run(folder: pathlib.Path):
     else:
         fn = sac_probe(run.agent, state, float(run.env_params.layout.road.speed_limit))
         return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn, run.agent, run.agent.policy_params(state),
-                      float(jnp.exp(state.log_alpha)),
-                      lambda obs: jnp.exp(run.agent.actor.apply(state.actor, obs)[1]),
-                      sac_log_pi(run.agent, state)), None
+                      float(jnp.exp(state.log_alpha)), sac_actor_stats(run.agent, state)), None
     return Probed(cfg.agent, cfg.scenario, run.agent.cfg.value, fn, run.agent, run.agent.policy_params(state)), None
 
 
@@ -245,14 +243,16 @@ def main(argv=None):
     flat = obs.reshape((-1,) + obs.shape[2:])
     actions, measure, mean, chosen = (np.asarray(x).reshape(obs.shape[:2] + np.shape(x)[1:])
                                       for x in jax.jit(agent.fn)(flat))
-    spread = None if agent.spread is None else np.asarray(jax.jit(agent.spread)(flat)).reshape(obs.shape[:2] + (-1,))
-    log_pi = None if agent.log_pi is None else np.asarray(jax.jit(agent.log_pi)(flat)).reshape(obs.shape[:2])
+    spread = log_pi = None
+    if agent.actor_stats is not None:
+        spread, log_pi = (np.asarray(x).reshape(obs.shape[:2] + np.shape(x)[1:])
+                          for x in jax.jit(agent.actor_stats)(flat))
     episodes = []
     for j, e in enumerate(chosen_eps):
         steps = [{"t": t, "s": float(s[t, e]), "v": float(v[t, e]), "reference_action": ref_action[t, e].tolist(),
                   "actions": actions[t, j].tolist(), "measure": measure[t, j].tolist(), "mean": mean[t, j].tolist(),
-                  "chosen": int(chosen[t, j]), **({} if spread is None else {"actor_std": spread[t, j].tolist()}),
-                  **({} if log_pi is None else {"log_pi": float(log_pi[t, j])})}
+                  "chosen": int(chosen[t, j]),
+                  **({} if spread is None else {"actor_std": spread[t, j].tolist(), "log_pi": float(log_pi[t, j])})}
                  for t in range(alive.shape[0]) if alive[t, e]]
         hit = np.flatnonzero(collided[:, e])
         episodes.append({"index": int(e), "steps": steps, "length": len(steps), "collision": bool(hit.size),

@@ -96,6 +96,7 @@ def test_the_entropy_term_is_the_actors_expected_log_density():
         actor = Actor()
 
     state = type("State", (), {"actor": None})()
-    log_pi = np.asarray(values.sac_log_pi(Agent(), state)(jnp.zeros((3, 4))))
+    std, log_pi = (np.asarray(x) for x in values.sac_actor_stats(Agent(), state)(jnp.zeros((3, 4))))
     expected = 2 * (-0.5 - np.log(0.01) - 0.5 * np.log(2 * np.pi))
     assert log_pi.shape == (3,) and np.allclose(log_pi, expected, atol=0.6)
+    np.testing.assert_allclose(std, 0.01, rtol=1e-6)
