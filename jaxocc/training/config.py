@@ -236,7 +236,7 @@ def parse_settings(items) -> tuple:
             raise ValueError(f"--set {item!r}: expected KEY=VALUE with KEY one of {', '.join(sorted(fields))}")
         default: Any = fields[key].default
         try:
-            value = type(default)(raw) if not isinstance(default, bool) else raw.lower() in ("1", "true", "yes")
+            value = type(default)(raw)
         except ValueError:
             kind = type(default).__name__
             raise ValueError(f"--set {item!r}: {key} takes {'an' if kind[0] in 'aeiou' else 'a'} {kind}") from None
