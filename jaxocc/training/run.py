@@ -8,8 +8,9 @@ run as one compiled program (`jax.vmap`), sharded over `jax.devices()` when they
 The Python loop between compiled chunks only logs and checkpoints. OUT receives:
 
 - run.json: the run's config, the LoopConfig it trains with ("loop") and the command;
-- metrics.jsonl: one line per seed per chunk (env steps, episodes, mean return, collision rate,
-  mean speed, difficulty, mean loss, env-steps/s);
+- metrics.jsonl: one line per seed per chunk (env steps, "seed": the seed's index i, whose training
+  seed is cfg.seed + i, episodes, mean return, collision rate, mean speed, difficulty, mean loss,
+  env-steps/s);
 - checkpoint.msgpack: everything to continue (config and loop, params, optimiser states, replay buffer,
   RNG keys, step count), every --checkpoint-every env steps, written atomically;
 - policy-seed{i}.msgpack: the final deterministic policies (`jaxocc.agents.policies.load`);
