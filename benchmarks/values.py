@@ -1,7 +1,7 @@
 """Why does an agent drive as it does? The value probe: every action's value along reference episodes.
 
     python -m benchmarks.values (--policy PATH | --run FOLDER) [--scenario S] [--reference aware]
-        [--collisions [--search 256]] [--episodes 4] [--seed 0] [--difficulty 5]
+        [--collisions [--search 256]] [--episodes 4] [--seed 0] [--difficulty 5] [--holds]
         [--out benchmarks/results/values]
 
 Rolls out the reference (default: the aware planner; `agent`: the probed agent itself, greedy, as
@@ -14,7 +14,9 @@ action it would choose. A DQN-family agent: every action of its 18-action trajec
 SAC-family agent: its actor's action and the grid's six final speeds at the actor's lateral
 offset, valued by its twin critic (the lower one under its measure, as it trains), and with them
 the temperature alpha and, per step, the actor's std (in its pre-tanh space) and E[log pi] (so
--alpha E[log pi], the soft value's entropy term per step, beside the rewards). `--policy` reads
+-alpha E[log pi], the soft value's entropy term per step, beside the rewards). `--holds` adds, per step
+and probed action, the discounted return of holding that action from the step on (the env's own
+continuation, at the agent's gamma): what a trajectory (tau) target converges to. `--policy` reads
 an exported policy (DQN family: a policy file holds no critic); `--run` a training run's folder
 (`run.json` and `checkpoint.msgpack`, any agent; seed 0 of the run).
 
@@ -56,13 +58,27 @@ REFERENCES = tuple(planners.PLANNERS) + ("agent",)
 
 def reference_episodes(env, params, act, episodes: int, seed: int, steps: int):
     """Observations (T, E, ...) the reference `act` (obs -> action (2,)) sees, with alive (T, E),
-    s and v (T, E), its actions (T, E, 2) and whether the step collided (T, E): one episode per
-    env, no auto-reset."""
+    s and v (T, E), its actions (T, E, 2), whether the step collided (T, E) and the env states
+    (T, E): one episode per env, no auto-reset."""
     def record(obs, state, action, alive, info):
-        return obs, alive, state.ego.s, state.ego.v, action, alive & info["collision"]
+        return obs, alive, state.ego.s, state.ego.v, action, alive & info["collision"], state
 
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     return rollout.episodes(env, params, act, keys, steps, record)[1]
+
+
+def hold_returns(env, params, states, actions, gamma: float, steps: int):
+    """The discounted return (B, K) of holding each action of `actions` (B, K, 2) from each of
+    `states` (B) for up to `steps` steps (the env's step without a key, no auto-reset): the value
+    a trajectory (tau) target, Z(s, a) = r + gamma Z(s', a), has at its fixed point."""
+    def one(state, action):
+        def body(carry, _):
+            s, total, discount, alive = carry
+            _, s, r, done, _ = env.step_env(None, s, action, params)
+            return (s, total + alive * discount * r, discount * gamma, alive * (1.0 - done)), None
+        (_, total, _, _), _ = jax.lax.scan(body, (state, 0.0, 1.0, 1.0), None, length=steps)
+        return total
+    return jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, 0))(states, actions)
 
 
 class Probed:
@@ -211,6 +227,8 @@ def main(argv=None):
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--difficulty", type=int, default=5)
+    parser.add_argument("--holds", action="store_true",
+                        help="also each probed action's return when held from the step on (hold_returns)")
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
     try:
@@ -235,7 +253,7 @@ def main(argv=None):
         parser.exit(2, f"error: {e}\n")
     act = agent.act if args.reference == "agent" else planners.for_env(args.reference, env, params)
     rolled = args.search if args.collisions else args.episodes
-    obs, alive, s, v, ref_action, collided = jax.jit(reference_episodes, static_argnums=(0, 2, 3, 4, 5))(
+    obs, alive, s, v, ref_action, collided, states = jax.jit(reference_episodes, static_argnums=(0, 2, 3, 4, 5))(
         env, params, act, rolled, args.seed, int(params.max_steps))
     alive, s, v, collided, ref_action = (np.asarray(x) for x in (alive, s, v, collided, ref_action))
     chosen_eps = np.flatnonzero(collided.any(axis=0))[:args.episodes] if args.collisions else np.arange(rolled)
@@ -243,6 +261,13 @@ def main(argv=None):
     flat = obs.reshape((-1,) + obs.shape[2:])
     actions, measure, mean, chosen = (np.asarray(x).reshape(obs.shape[:2] + np.shape(x)[1:])
                                       for x in jax.jit(agent.fn)(flat))
+    held = None
+    if args.holds:
+        flat_states = jax.tree.map(  # an explicit size: a leaf may be empty (the curve has no pedestrians)
+            lambda x: x[:, chosen_eps].reshape((x.shape[0] * len(chosen_eps),) + x.shape[2:]), states)
+        held = np.asarray(jax.jit(hold_returns, static_argnums=(0, 4, 5))(
+            env, params, flat_states, actions.reshape((-1,) + actions.shape[2:]), float(agent.model.cfg.gamma),
+            int(params.max_steps))).reshape(actions.shape[:3])
     spread = log_pi = None
     if agent.actor_stats is not None:
         spread, log_pi = (np.asarray(x).reshape(obs.shape[:2] + np.shape(x)[1:])
@@ -251,7 +276,7 @@ def main(argv=None):
     for j, e in enumerate(chosen_eps):
         steps = [{"t": t, "s": float(s[t, e]), "v": float(v[t, e]), "reference_action": ref_action[t, e].tolist(),
                   "actions": actions[t, j].tolist(), "measure": measure[t, j].tolist(), "mean": mean[t, j].tolist(),
-                  "chosen": int(chosen[t, j]),
+                  "chosen": int(chosen[t, j]), **({} if held is None else {"hold": held[t, j].tolist()}),
                   **({} if spread is None else {"actor_std": spread[t, j].tolist(), "log_pi": float(log_pi[t, j])})}
                  for t in range(alive.shape[0]) if alive[t, e]]
         hit = np.flatnonzero(collided[:, e])
@@ -272,6 +297,17 @@ def main(argv=None):
               f"the probed steps): speed {std[0]:.3f}, lateral {std[1]:.3f}; E[log pi] {log_pi_mean:.3f}, so the "
               f"soft value's entropy term -alpha log pi is {-agent.temperature * log_pi_mean:+.3f} per step "
               f"(a standing ego earns 1)")
+    if held is not None and episodes:
+        rows = [row for ep in episodes for row in ep["steps"]]
+        print("each probed action held from each probed step (the tau target's fixed point), the median over "
+              "the steps of its return held / the critic's mean / its measure:")
+        for k, action in enumerate(rows[0]["actions"]):
+            med = [np.median([row[key][k] for row in rows]) for key in ("hold", "mean", "measure")]
+            if agent.actor_stats is None:  # the DQN family: a fixed grid
+                label = f"v_f {action[0]:.1f}, l_f {action[1]:+.2f}"
+            else:  # the SAC family: its actor's action, then the grid's speeds at its offset
+                label = "the actor's action" if k == 0 else f"v_f {action[0]:.1f}"
+            print(f"  {label}: {med[0]:.1f} / {med[1]:.1f} / {med[2]:.1f}")
     if args.collisions:
         print(f"{result['collided']} of {rolled} episodes ({args.reference} driving) ended in a collision")
     if episodes:

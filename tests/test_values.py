@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -100,3 +101,36 @@ def test_the_entropy_term_is_the_actors_expected_log_density():
     expected = 2 * (-0.5 - np.log(0.01) - 0.5 * np.log(2 * np.pi))
     assert log_pi.shape == (3,) and np.allclose(log_pi, expected, atol=0.6)
     np.testing.assert_allclose(std, 0.01, rtol=1e-6)
+
+
+@pytest.mark.slow
+def test_a_held_action_s_return_is_the_env_s_own_discounted_sum():
+    """hold_returns against the env stepped by hand: the same action every step, rewards summed
+    with gamma^t until the episode ends."""
+    env = values.make("pedestrian_crossing")
+    params = env.make_params(difficulty=5)
+    _, state = env.reset(jax.random.PRNGKey(3), params)
+    actions = jnp.array([[[-4.0, 0.0], [10.0, 0.5]]])  # (B=1, K=2, 2)
+    batch = jax.tree.map(lambda x: x[None], state)
+    held = np.asarray(values.hold_returns(env, params, batch, actions, 0.9, 6))
+    step = jax.jit(lambda s, a: env.step_env(None, s, a, params))
+    for k in range(2):
+        s, total, discount = state, 0.0, 1.0
+        for _ in range(6):
+            _, s, r, done, _ = step(s, actions[0, k])
+            total += discount * float(r)
+            discount *= 0.9
+            if bool(done):
+                break
+        np.testing.assert_allclose(held[0, k], total, rtol=1e-5, atol=1e-4)
+    assert held[0, 0] < held[0, 1]  # braking to a stand earns less than driving on at 10 m/s
+
+
+@pytest.mark.slow
+def test_holds_are_written_per_probed_action(tmp_path):
+    result = values.main(["--policy", SHIPPED.format("cqr-dqn-tau"), "--episodes", "1", "--holds",
+                          "--out", str(tmp_path)])
+    rows = result["episodes"][0]["steps"]
+    assert all(len(row["hold"]) == 18 for row in rows)
+    # The last step's holds earn at most one step's reward (<= 1 + v_lim = 11 at the crossing).
+    assert max(rows[-1]["hold"]) <= 11.0 + 1e-3
