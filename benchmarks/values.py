@@ -56,12 +56,13 @@ DEFAULT_OUT = pathlib.Path("benchmarks/results/values")
 REFERENCES = tuple(planners.PLANNERS) + ("agent",)
 
 
-def reference_episodes(env, params, act, episodes: int, seed: int, steps: int):
+def reference_episodes(env, params, act, episodes: int, seed: int, steps: int, with_states: bool = False):
     """Observations (T, E, ...) the reference `act` (obs -> action (2,)) sees, with alive (T, E),
-    s and v (T, E), its actions (T, E, 2), whether the step collided (T, E) and the env states
-    (T, E): one episode per env, no auto-reset."""
+    s and v (T, E), its actions (T, E, 2), whether the step collided (T, E) and, with
+    `with_states`, the env states (T, E) (else None): one episode per env, no auto-reset."""
     def record(obs, state, action, alive, info):
-        return obs, alive, state.ego.s, state.ego.v, action, alive & info["collision"], state
+        return (obs, alive, state.ego.s, state.ego.v, action, alive & info["collision"],
+                state if with_states else None)
 
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     return rollout.episodes(env, params, act, keys, steps, record)[1]
@@ -253,8 +254,8 @@ def main(argv=None):
         parser.exit(2, f"error: {e}\n")
     act = agent.act if args.reference == "agent" else planners.for_env(args.reference, env, params)
     rolled = args.search if args.collisions else args.episodes
-    obs, alive, s, v, ref_action, collided, states = jax.jit(reference_episodes, static_argnums=(0, 2, 3, 4, 5))(
-        env, params, act, rolled, args.seed, int(params.max_steps))
+    obs, alive, s, v, ref_action, collided, states = jax.jit(reference_episodes, static_argnums=(0, 2, 3, 4, 5, 6))(
+        env, params, act, rolled, args.seed, int(params.max_steps), args.holds)
     alive, s, v, collided, ref_action = (np.asarray(x) for x in (alive, s, v, collided, ref_action))
     chosen_eps = np.flatnonzero(collided.any(axis=0))[:args.episodes] if args.collisions else np.arange(rolled)
     obs = obs[:, chosen_eps]
