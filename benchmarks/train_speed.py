@@ -2,6 +2,7 @@
 
     python -m benchmarks.train_speed [--families dqn sac] [--chunks 3] [--out DIR] [--compare-seeds N]
         [--updates-per-step 1 [2 4 ...]] [--baseline REV [--rounds 2]] [--variant KEY=VALUE ...]
+        [--set KEY=VALUE ...]
 
 For each family (its representative agent: qr-dqn, qr-sac; the other agents of a family differ
 only in the value and target, which cost the same) and scene: builds the default run of
@@ -25,7 +26,13 @@ ratio old / new of the seconds per update, writes both under "baseline" in the J
 
 `--variant KEY=VALUE` (repeatable) also times the default run with those settings (as
 `jaxocc.train --set`, e.g. `--variant critic_encoder=shared --families sac`) after the default
-one, in the same process, and prints the ratio of the update's time, default / variant.
+one, in the same process, and prints the ratio of the update's time, default / variant. With
+`--baseline REV` the variant is the working tree's side of the comparison instead: REV's default
+run against the working tree's run with the variant (e.g. the first forms against today's forms
+with a shared critic encoder, `--baseline efbf5ca^ --variant critic_encoder=shared`).
+
+`--set KEY=VALUE` (repeatable) sets every timed run, both sides of a `--baseline` (whose
+revision must know the setting) and the variant's default.
 
 `--compare-seeds N` also measures the two ways to train N seeds on this machine side by side: one
 program with the N seeds vmapped (`jaxocc.train --seeds N`, all cores), and N separate
@@ -122,23 +129,30 @@ def export_revision(rev: str, into: pathlib.Path) -> pathlib.Path:
     return into
 
 
-def child_measure(family: str, scenario: str, chunks: int, out: pathlib.Path, pythonpath: str) -> dict:
-    """`measure` in a child process whose `jaxocc` is the one first on `pythonpath` (run from `out`,
-    so that no `jaxocc` in the working directory comes first)."""
+def child_measure(family: str, scenario: str, chunks: int, out: pathlib.Path, pythonpath: str,
+                  settings: tuple = ()) -> dict:
+    """`measure` with the (key, value) `settings` in a child process whose `jaxocc` is the one
+    first on `pythonpath` (run from `out`, so that no `jaxocc` in the working directory comes first)."""
     out.mkdir(parents=True)
     env = dict(os.environ, PYTHONPATH=pythonpath)
+    sets = [arg for key, value in settings for arg in ("--set", f"{key}={value}")]
     subprocess.run([sys.executable, "-m", "benchmarks.train_speed", "--families", family, "--scenes", scenario,
-                    "--chunks", str(chunks), "--out", str(out)],
+                    "--chunks", str(chunks), "--out", str(out), *sets],
                    check=True, env=env, cwd=out, stdout=subprocess.DEVNULL)
     record = json.loads((out / "train_speed.json").read_text())
     return dict(record["results"][0], jaxocc=record["jaxocc"])
 
 
-def against_baseline(families, scenes, chunks: int, rev: str, rounds: int) -> list[dict]:
-    """Old (revision `rev`) against new (the working tree): per family and scene the best of
-    `rounds` alternating child measurements of each; prints ms per update and the ratios."""
+def against_baseline(families, scenes, chunks: int, rev: str, rounds: int, settings: tuple = (),
+                     variant: tuple = ()) -> list[dict]:
+    """Old (revision `rev`, with `settings`) against new (the working tree, with `settings` and
+    `variant`): per family and scene the best of `rounds` alternating child measurements of each;
+    prints ms per update and the ratios."""
     root = str(ROOT)
+    sides = {"old": settings, "new": tuple(sorted({**dict(settings), **dict(variant)}.items()))}
     rows = []
+    if variant:
+        print(f"\nthe working tree with {' '.join(f'{k}={v}' for k, v in variant)}", end="")
     print(f"\nagainst {rev}: {'agent':8s} {'scene':20s} {'update ms old':>13s} {'new':>6s} {'old/new':>7s} "
           f"{'(cpu)':>6s} {'vstep ms old':>12s} {'new':>6s} {'old/new':>7s} {'(cpu)':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -149,12 +163,13 @@ def against_baseline(families, scenes, chunks: int, rev: str, rounds: int) -> li
                 for i in range(rounds):
                     for form, path in (("old", old_path), ("new", root)):
                         out = pathlib.Path(tmp) / f"{fam}-{scene}-{form}{i}"
-                        runs[form].append(child_measure(fam, scene, chunks, out, path))
+                        runs[form].append(child_measure(fam, scene, chunks, out, path, sides[form]))
                 best = {form: {k: min(r[k] for r in rs) for k in ("update_ms", "update_ms_cpu", "ms_per_update",
                                                                   "ms_per_update_cpu")}
                         for form, rs in runs.items()}
                 ratio = {k: best["old"][k] / best["new"][k] for k in best["old"]}
                 rows.append({"agent": AGENT_OF_FAMILY[fam], "scenario": scene, "revision": rev, "rounds": rounds,
+                             "old_settings": dict(sides["old"]), "new_settings": dict(sides["new"]),
                              "old": best["old"], "new": best["new"], "old_over_new": ratio,
                              "old_runs": runs["old"], "new_runs": runs["new"]})
                 o, n = best["old"], best["new"]
@@ -195,7 +210,10 @@ def main(argv=None):
                         help="also time the code at git revision REV against the working tree's, in child processes")
     parser.add_argument("--rounds", type=int, default=2, help="alternating child runs of each with --baseline")
     parser.add_argument("--variant", action="append", metavar="KEY=VALUE",
-                        help="also time the default run with these settings (jaxocc.train's --set), side by side")
+                        help="also time the default run with these settings (jaxocc.train's --set), side by side; "
+                             "with --baseline, the working tree's side of the comparison")
+    parser.add_argument("--set", action="append", dest="settings", metavar="KEY=VALUE",
+                        help="settings of every timed run (both sides of --baseline)")
     args = parser.parse_args(argv)
     if args.rounds <= 0:
         parser.error("--rounds must be > 0")
@@ -208,16 +226,17 @@ def main(argv=None):
     if args.baseline and args.updates_per_step != [1]:
         parser.error("--baseline times the default update ratio: leave out --updates-per-step")
     try:
-        variant = parse_settings(args.variant)
+        settings, variant = parse_settings(args.settings), parse_settings(args.variant)
         for fam in args.families:
-            RunConfig(agent=AGENT_OF_FAMILY[fam], settings=variant).validate()
+            for s in (settings, variant):
+                RunConfig(agent=AGENT_OF_FAMILY[fam], settings=s).validate()
     except ValueError as e:
         parser.error(str(e))
-    if variant and args.baseline:
-        parser.error("--variant and --baseline: time one comparison at a time")
+    if "updates_per_step" in dict(settings) or "updates_per_step" in dict(variant):
+        parser.error("set the update ratio with --updates-per-step, not as a setting")
     results = []
-    baseline = (against_baseline(args.families, args.scenes, args.chunks, args.baseline, args.rounds)
-                if args.baseline else [])
+    baseline = (against_baseline(args.families, args.scenes, args.chunks, args.baseline, args.rounds,
+                                 settings, variant) if args.baseline else [])
     print(f"\n{'agent':8s} {'scene':20s} {'updates/vstep':>13s} {'env-steps/s':>12s} {'updates/s':>10s} "
           f"{'update ms':>10s} {'500k run (min)':>15s}")
     for fam in args.families:
@@ -227,18 +246,19 @@ def main(argv=None):
                     r = min(next(row for row in baseline if row["agent"] == AGENT_OF_FAMILY[fam] and
                                  row["scenario"] == scene)["new_runs"], key=lambda run: run["update_ms"])
                 else:
-                    r = measure(AGENT_OF_FAMILY[fam], scene, args.chunks, updates_per_step=k)
+                    r = measure(AGENT_OF_FAMILY[fam], scene, args.chunks, updates_per_step=k, variant=settings)
                 results.append(r)
                 print(f"{r['agent']:8s} {scene:20s} {k:13d} {r['env_steps_per_s']:12,.0f} {r['updates_per_s']:10,.0f} "
                       f"{r['update_ms']:10.1f} {r['projected_500k_minutes']:15.1f}", flush=True)
     variants = []
-    if variant:
+    if variant and not baseline:
         shown = " ".join(f"{k}={v}" for k, v in variant)
         print(f"\nwith {shown}: {'agent':8s} {'scene':20s} {'update ms':>10s} {'default ms':>10s} {'default / it':>12s}")
         for fam in args.families:
             for scene in args.scenes:
                 default = next(r for r in results if r["agent"] == AGENT_OF_FAMILY[fam] and r["scenario"] == scene)
-                r = measure(AGENT_OF_FAMILY[fam], scene, args.chunks, variant=variant)
+                r = measure(AGENT_OF_FAMILY[fam], scene, args.chunks,
+                            variant=tuple(sorted({**dict(settings), **dict(variant)}.items())))
                 variants.append(r)
                 print(f"{'':6s} {r['agent']:8s} {scene:20s} {r['update_ms']:10.1f} {default['update_ms']:10.1f} "
                       f"{default['update_ms'] / r['update_ms']:12.2f}", flush=True)
