@@ -122,11 +122,30 @@ def time_update(run: Run, ts, repeats: int = 3):
     return best[0] / UPDATE_TIMES, best[1] / UPDATE_TIMES
 
 
+def resolve_commit(rev: str) -> str:
+    """The full hash of git revision `rev` of this clone; BaselineError if it names no commit."""
+    parsed = subprocess.run(["git", "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}"], capture_output=True,
+                            text=True, cwd=ROOT)
+    if parsed.returncode:
+        raise BaselineError(f"--baseline {rev!r} is not a commit of this clone (a shallow clone lacks old ones: "
+                            "git fetch --unshallow)")
+    return parsed.stdout.strip()
+
+
 def export_revision(rev: str, into: pathlib.Path) -> pathlib.Path:
     """The `jaxocc` package at git revision `rev`, extracted under `into`: a PYTHONPATH entry."""
     archive = subprocess.run(["git", "archive", rev, "jaxocc"], check=True, capture_output=True, cwd=ROOT).stdout
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
     return into
+
+
+class BaselineError(RuntimeError):
+    """A --baseline comparison that cannot run: an unknown revision, or a timing child's error."""
+
+
+def set_args(settings: tuple) -> list[str]:
+    """(key, value) settings -> this benchmark's `--set KEY=VALUE` arguments."""
+    return [arg for key, value in settings for arg in ("--set", f"{key}={value}")]
 
 
 def child_measure(family: str, scenario: str, chunks: int, out: pathlib.Path, pythonpath: str,
@@ -135,10 +154,14 @@ def child_measure(family: str, scenario: str, chunks: int, out: pathlib.Path, py
     first on `pythonpath` (run from `out`, so that no `jaxocc` in the working directory comes first)."""
     out.mkdir(parents=True)
     env = dict(os.environ, PYTHONPATH=pythonpath)
-    sets = [arg for key, value in settings for arg in ("--set", f"{key}={value}")]
-    subprocess.run([sys.executable, "-m", "benchmarks.train_speed", "--families", family, "--scenes", scenario,
-                    "--chunks", str(chunks), "--out", str(out), *sets],
-                   check=True, env=env, cwd=out, stdout=subprocess.DEVNULL)
+    child = subprocess.run([sys.executable, "-m", "benchmarks.train_speed", "--families", family, "--scenes",
+                            scenario, "--chunks", str(chunks), "--out", str(out), *set_args(settings)],
+                           env=env, cwd=out, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if child.returncode:
+        sys.stderr.write(child.stderr)
+        raise BaselineError(f"the timing of {family} on {scenario} with the jaxocc first on {pythonpath.split(os.pathsep)[0]} "
+                          f"failed (exit {child.returncode}, its error above); a --set that an older revision's "
+                          "jaxocc does not know is refused there")
     record = json.loads((out / "train_speed.json").read_text())
     return dict(record["results"][0], jaxocc=record["jaxocc"])
 
@@ -149,10 +172,11 @@ def against_baseline(families, scenes, chunks: int, rev: str, rounds: int, setti
     `variant`): per family and scene the best of `rounds` alternating child measurements of each;
     prints ms per update and the ratios."""
     root = str(ROOT)
+    commit = resolve_commit(rev)
     sides = {"old": settings, "new": tuple(sorted({**dict(settings), **dict(variant)}.items()))}
     rows = []
-    if variant:
-        print(f"\nthe working tree with {' '.join(f'{k}={v}' for k, v in variant)}", end="")
+    print(f"\nold: {rev} ({commit[:10]}) with {shown(sides['old'])}; new: the working tree with {shown(sides['new'])}",
+          end="")
     print(f"\nagainst {rev}: {'agent':8s} {'scene':20s} {'update ms old':>13s} {'new':>6s} {'old/new':>7s} "
           f"{'(cpu)':>6s} {'vstep ms old':>12s} {'new':>6s} {'old/new':>7s} {'(cpu)':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -168,7 +192,8 @@ def against_baseline(families, scenes, chunks: int, rev: str, rounds: int, setti
                                                                   "ms_per_update_cpu")}
                         for form, rs in runs.items()}
                 ratio = {k: best["old"][k] / best["new"][k] for k in best["old"]}
-                rows.append({"agent": AGENT_OF_FAMILY[fam], "scenario": scene, "revision": rev, "rounds": rounds,
+                rows.append({"agent": AGENT_OF_FAMILY[fam], "scenario": scene, "revision": rev, "commit": commit,
+                             "rounds": rounds,
                              "old_settings": dict(sides["old"]), "new_settings": dict(sides["new"]),
                              "old": best["old"], "new": best["new"], "old_over_new": ratio,
                              "old_runs": runs["old"], "new_runs": runs["new"]})
@@ -180,15 +205,22 @@ def against_baseline(families, scenes, chunks: int, rev: str, rounds: int, setti
     return rows
 
 
-def separate_processes(family: str, scenario: str, chunks: int, n: int) -> float:
-    """Env-steps/s summed over n one-seed processes run at once, each pinned to one core."""
+def shown(settings: tuple) -> str:
+    """(key, value) settings as KEY=VALUE words ('the defaults' for none)."""
+    return " ".join(f"{k}={v}" for k, v in settings) or "the defaults"
+
+
+def separate_processes(family: str, scenario: str, chunks: int, n: int, settings: tuple = ()) -> float:
+    """Env-steps/s summed over n one-seed processes (with the (key, value) `settings`) run at once,
+    each pinned to one core."""
     cores = sorted(os.sched_getaffinity(0))
     with tempfile.TemporaryDirectory() as tmp:
         procs = []
         for i in range(n):
             pin = ["taskset", "-c", str(cores[i % len(cores)])] if shutil.which("taskset") else []
             procs.append(subprocess.Popen(pin + [sys.executable, "-m", "benchmarks.train_speed", "--families", family,
-                                                 "--scenes", scenario, "--chunks", str(chunks), "--out", f"{tmp}/{i}"],
+                                                 "--scenes", scenario, "--chunks", str(chunks), "--out", f"{tmp}/{i}",
+                                                 *set_args(settings)],
                                           stdout=subprocess.DEVNULL))
         if any(p.wait() for p in procs):
             raise RuntimeError("a timing process failed")
@@ -224,20 +256,28 @@ def main(argv=None):
     if min(args.updates_per_step) <= 0:
         parser.error("--updates-per-step must be > 0")
     if args.baseline and args.updates_per_step != [1]:
-        parser.error("--baseline times the default update ratio: leave out --updates-per-step")
+        parser.error("--baseline times 1 update per vector step on both sides: leave out --updates-per-step")
     try:
         settings, variant = parse_settings(args.settings), parse_settings(args.variant)
         for fam in args.families:
             for s in (settings, variant):
                 RunConfig(agent=AGENT_OF_FAMILY[fam], settings=s).validate()
-    except ValueError as e:
+        if args.baseline:
+            resolve_commit(args.baseline)
+    except (ValueError, BaselineError) as e:
         parser.error(str(e))
     if "updates_per_step" in dict(settings) or "updates_per_step" in dict(variant):
-        parser.error("set the update ratio with --updates-per-step, not as a setting")
+        parser.error("the update ratio is --updates-per-step's, not a setting (with --baseline both sides run 1 "
+                     "update per vector step)")
     results = []
-    baseline = (against_baseline(args.families, args.scenes, args.chunks, args.baseline, args.rounds,
-                                 settings, variant) if args.baseline else [])
-    print(f"\n{'agent':8s} {'scene':20s} {'updates/vstep':>13s} {'env-steps/s':>12s} {'updates/s':>10s} "
+    try:
+        baseline = (against_baseline(args.families, args.scenes, args.chunks, args.baseline, args.rounds,
+                                     settings, variant) if args.baseline else [])
+    except BaselineError as e:
+        sys.exit(f"train_speed: {e}")
+    with_variant = tuple(sorted({**dict(settings), **dict(variant)}.items()))
+    print(f"\nthe working tree with {shown(with_variant if baseline else settings)}:"
+          f"\n{'agent':8s} {'scene':20s} {'updates/vstep':>13s} {'env-steps/s':>12s} {'updates/s':>10s} "
           f"{'update ms':>10s} {'500k run (min)':>15s}")
     for fam in args.families:
         for scene in args.scenes:
@@ -252,13 +292,11 @@ def main(argv=None):
                       f"{r['update_ms']:10.1f} {r['projected_500k_minutes']:15.1f}", flush=True)
     variants = []
     if variant and not baseline:
-        shown = " ".join(f"{k}={v}" for k, v in variant)
-        print(f"\nwith {shown}: {'agent':8s} {'scene':20s} {'update ms':>10s} {'default ms':>10s} {'default / it':>12s}")
+        print(f"\nwith {shown(variant)}: {'agent':8s} {'scene':20s} {'update ms':>10s} {'default ms':>10s} {'default / it':>12s}")
         for fam in args.families:
             for scene in args.scenes:
                 default = next(r for r in results if r["agent"] == AGENT_OF_FAMILY[fam] and r["scenario"] == scene)
-                r = measure(AGENT_OF_FAMILY[fam], scene, args.chunks,
-                            variant=tuple(sorted({**dict(settings), **dict(variant)}.items())))
+                r = measure(AGENT_OF_FAMILY[fam], scene, args.chunks, variant=with_variant)
                 variants.append(r)
                 print(f"{'':6s} {r['agent']:8s} {scene:20s} {r['update_ms']:10.1f} {default['update_ms']:10.1f} "
                       f"{default['update_ms'] / r['update_ms']:12.2f}", flush=True)
@@ -268,8 +306,8 @@ def main(argv=None):
         print(f"\n{n} seeds: {'agent':8s} {'scene':20s} {'vmapped':>12s} {'separate':>12s}  (env-steps/s, all seeds)")
         for fam in args.families:
             for scene in args.scenes:
-                vmapped = measure(AGENT_OF_FAMILY[fam], scene, args.chunks, seeds=n)["env_steps_per_s"]
-                separate = separate_processes(fam, scene, args.chunks, n)
+                vmapped = measure(AGENT_OF_FAMILY[fam], scene, args.chunks, seeds=n, variant=settings)["env_steps_per_s"]
+                separate = separate_processes(fam, scene, args.chunks, n, settings)
                 seeds.append({"agent": AGENT_OF_FAMILY[fam], "scenario": scene, "seeds": n,
                               "vmapped_env_steps_per_s": vmapped, "separate_env_steps_per_s": separate})
                 print(f"{'':9s} {AGENT_OF_FAMILY[fam]:8s} {scene:20s} {vmapped:12,.0f} {separate:12,.0f}", flush=True)
@@ -277,7 +315,11 @@ def main(argv=None):
     path = args.out / "train_speed.json"
     path.write_text(json.dumps({"machine": platform.processor() or platform.machine(),
                                 "jaxocc": str(pathlib.Path(jaxocc.__file__).parent),
-                                "devices": [str(d) for d in jax.devices()], "results": results,
+                                "devices": [str(d) for d in jax.devices()],
+                                "args": {"families": args.families, "scenes": args.scenes, "chunks": args.chunks,
+                                         "settings": dict(settings), "variant": dict(variant),
+                                         "baseline": args.baseline, "rounds": args.rounds},
+                                "results": results,
                                 "seeds_comparison": seeds, "baseline": baseline, "variants": variants}, indent=2))
     print(f"wrote {path}")
     return results
