@@ -159,21 +159,20 @@ def child_measure(family: str, scenario: str, chunks: int, out: pathlib.Path, py
                            env=env, cwd=out, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     if child.returncode:
         sys.stderr.write(child.stderr)
-        raise BaselineError(f"the timing of {family} on {scenario} with the jaxocc first on {pythonpath.split(os.pathsep)[0]} "
-                          f"failed (exit {child.returncode}, its error above); a --set that an older revision's "
-                          "jaxocc does not know is refused there")
+        raise BaselineError(f"the timing of {family} on {scenario} with the jaxocc first on "
+                            f"{pythonpath.split(os.pathsep)[0]} failed (exit {child.returncode}, its error above); "
+                            "a --set that an older revision's jaxocc does not know is refused there")
     record = json.loads((out / "train_speed.json").read_text())
     return dict(record["results"][0], jaxocc=record["jaxocc"])
 
 
-def against_baseline(families, scenes, chunks: int, rev: str, rounds: int, settings: tuple = (),
-                     variant: tuple = ()) -> list[dict]:
-    """Old (revision `rev`, with `settings`) against new (the working tree, with `settings` and
-    `variant`): per family and scene the best of `rounds` alternating child measurements of each;
-    prints ms per update and the ratios."""
+def against_baseline(families, scenes, chunks: int, rev: str, commit: str, rounds: int, old_settings: tuple = (),
+                     new_settings: tuple = ()) -> list[dict]:
+    """Old (revision `rev`, resolved to `commit`, with the (key, value) `old_settings`) against new
+    (the working tree, with `new_settings`): per family and scene the best of `rounds` alternating
+    child measurements of each; prints ms per update and the ratios."""
     root = str(ROOT)
-    commit = resolve_commit(rev)
-    sides = {"old": settings, "new": tuple(sorted({**dict(settings), **dict(variant)}.items()))}
+    sides = {"old": old_settings, "new": new_settings}
     rows = []
     print(f"\nold: {rev} ({commit[:10]}) with {shown(sides['old'])}; new: the working tree with {shown(sides['new'])}",
           end="")
@@ -262,20 +261,19 @@ def main(argv=None):
         for fam in args.families:
             for s in (settings, variant):
                 RunConfig(agent=AGENT_OF_FAMILY[fam], settings=s).validate()
-        if args.baseline:
-            resolve_commit(args.baseline)
+        commit = resolve_commit(args.baseline) if args.baseline else None
     except (ValueError, BaselineError) as e:
         parser.error(str(e))
     if "updates_per_step" in dict(settings) or "updates_per_step" in dict(variant):
         parser.error("the update ratio is --updates-per-step's, not a setting (with --baseline both sides run 1 "
                      "update per vector step)")
+    with_variant = tuple(sorted({**dict(settings), **dict(variant)}.items()))
     results = []
     try:
-        baseline = (against_baseline(args.families, args.scenes, args.chunks, args.baseline, args.rounds,
-                                     settings, variant) if args.baseline else [])
+        baseline = (against_baseline(args.families, args.scenes, args.chunks, args.baseline, commit, args.rounds,
+                                     settings, with_variant) if args.baseline else [])
     except BaselineError as e:
         sys.exit(f"train_speed: {e}")
-    with_variant = tuple(sorted({**dict(settings), **dict(variant)}.items()))
     print(f"\nthe working tree with {shown(with_variant if baseline else settings)}:"
           f"\n{'agent':8s} {'scene':20s} {'updates/vstep':>13s} {'env-steps/s':>12s} {'updates/s':>10s} "
           f"{'update ms':>10s} {'500k run (min)':>15s}")

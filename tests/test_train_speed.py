@@ -1,7 +1,6 @@
 """benchmarks.train_speed's options: a --variant is a setting of the timed agents, checked before any timing;
 with --baseline it is the working tree's side of the comparison."""
 import json
-import subprocess
 
 import pytest
 from conftest import refused
@@ -43,7 +42,9 @@ def test_a_variant_with_a_baseline_times_the_working_tree_with_it(tmp_path):
 def test_a_setting_the_baseline_lacks_is_refused_by_name(tmp_path, capsys):
     """A --set that the revision's jaxocc does not know: its child refuses it, before any timing,
     and the benchmark says which side failed and why."""
-    if subprocess.run(["git", "rev-parse", "--verify", "--quiet", "efbf5ca^{commit}"], cwd=train_speed.ROOT).returncode:
+    try:
+        train_speed.resolve_commit("efbf5ca^")
+    except train_speed.BaselineError:
         pytest.skip("this clone lacks efbf5ca^ (shallow)")
     with pytest.raises(SystemExit) as exit_:
         train_speed.main(["--families", "sac", "--scenes", "curved_road", "--baseline", "efbf5ca^",
