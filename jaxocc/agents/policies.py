@@ -1,6 +1,6 @@
 """Exported policies: small standalone files with the params and the config needed to act.
 
-    policy = jaxocc.agents.policies.load("checkpoints/pedestrian_crossing/cqr-dqn-pi/policy-seed0.msgpack")
+    policy = jaxocc.agents.policies.load("checkpoints/pedestrian_crossing/cqr-dqn-pi/seed0/policy-seed0.msgpack")
     action = policy.act(obs)        # jittable; obs (..., H, W, 4) -> (..., 2) = (v_f m/s, l_f m)
 
 A file is flax msgpack (never pickle): a header (format, agent name, scenario, observation shape,

@@ -1,7 +1,7 @@
 """Evaluate a policy (a planner or an exported agent) with deterministic actions.
 
     python -m jaxocc.evaluate --policy aware --scenario curved_road [--steps 10000] [--seeds 3]
-    python -m jaxocc.evaluate --policy checkpoints/curved_road/qr-dqn/policy-seed0.msgpack
+    python -m jaxocc.evaluate --policy checkpoints/curved_road/qr-dqn/seed0/policy-seed0.msgpack
 
 Runs `num_envs` auto-reset envs (64; the CLI takes fewer where each would run less than the
 scene's time limit, and refuses fewer steps than one episode) at difficulty 5 (by default) for
