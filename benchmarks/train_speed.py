@@ -258,8 +258,9 @@ def main(argv=None):
         parser.error("--baseline times 1 update per vector step on both sides: leave out --updates-per-step")
     try:
         settings, variant = parse_settings(args.settings), parse_settings(args.variant)
+        with_variant = tuple(sorted({**dict(settings), **dict(variant)}.items()))
         for fam in args.families:
-            for s in (settings, variant):
+            for s in (settings, with_variant):  # the runs timed: a variant's settings with --set's
                 RunConfig(agent=AGENT_OF_FAMILY[fam], settings=s).validate()
         commit = resolve_commit(args.baseline) if args.baseline else None
     except (ValueError, BaselineError) as e:
@@ -267,7 +268,6 @@ def main(argv=None):
     if "updates_per_step" in dict(settings) or "updates_per_step" in dict(variant):
         parser.error("the update ratio is --updates-per-step's, not a setting (with --baseline both sides run 1 "
                      "update per vector step)")
-    with_variant = tuple(sorted({**dict(settings), **dict(variant)}.items()))
     results = []
     try:
         baseline = (against_baseline(args.families, args.scenes, args.chunks, args.baseline, commit, args.rounds,
